@@ -1,0 +1,73 @@
+"""The ``eldercare`` command: one subcommand per service, plus tools.
+
+Each package contributes its subcommands through a ``register(subparsers)`` function in its
+own ``cli.py`` module, so this file only lists them.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+
+# (module, required): a package whose cli module is not written yet is skipped.
+_COMMAND_MODULES = [
+    "services.common.cli",
+    "services.capture.cli",
+    "services.tracker.cli",
+    "services.alarm.cli",
+    "services.notify.cli",
+    "services.sim.cli",
+    "services.replay.cli",
+    "services.deploy.cli",
+]
+
+DESCRIPTION = """\
+eldercare: privacy-first fall detection with ordinary cameras.
+
+Services (one process each, talking over Zenoh):
+  capture   one per camera: reads the camera, publishes motion and colour masks (never images)
+  tracker   one per room: fuses the masks of all cameras into 3D tracks of people
+  alarm     one per site: fall and zone rules, staged alarms, history (SQLite), REST, dashboard
+  notify    one per site: SMS, voice calls and webhooks with escalation and an outbox
+  router    a Zenoh router on this machine (for development; deployments use eclipse/zenoh)
+Tools:
+  config    check a site file or print its JSON schema
+  sim       render simulated scenarios (virtual cameras with ground truth)
+  replay    run capture -> tracker -> alarm offline on recorded files
+  demo      the whole system on this machine with simulated cameras
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="eldercare", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--log-level", default=os.environ.get("ELDERCARE_LOG_LEVEL", "INFO"), help="DEBUG, INFO, WARNING, ERROR (default INFO)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name and name.startswith(exc.name):
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.INFO),
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,291 @@
+"""The bus: a thin layer over an eclipse-zenoh session.
+
+- The session is opened from the site's ``bus`` config: client mode towards a router for
+  deployment, peer mode on loopback for the embedded demo; multicast scouting is off unless
+  asked.  In client mode the session keeps retrying the router forever and reconnects by
+  itself when the router restarts; :meth:`Bus.connected` tells whether a router is there.
+- Zenoh callbacks only put the raw sample on a bounded queue; one dispatcher thread per
+  subscription decodes and calls the handler, so handlers may publish freely (never call
+  Zenoh inside a Zenoh callback).
+- Payloads are decoded with :mod:`services.common.messages`; bad payloads are counted per
+  subscription and logged (rate-limited), never raised into the service.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Callable
+
+import zenoh
+
+from .config.site import BusConfig
+from .messages import DecodeError, Message, decode, encode
+
+log = logging.getLogger(__name__)
+
+Handler = Callable[[str, Message], None]
+
+
+def zenoh_config(cfg: BusConfig) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(cfg.mode))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    if cfg.connect:
+        conf.insert_json5("connect/endpoints", json.dumps(cfg.connect))
+    if cfg.listen:
+        conf.insert_json5("listen/endpoints", json.dumps(cfg.listen))
+    if cfg.mode == "client":
+        conf.insert_json5("connect/timeout_ms", "-1")  # wait for the router, never give up
+    else:
+        conf.insert_json5("connect/exit_on_failure", "false")  # a peer may start before its peers
+    return conf
+
+
+@dataclass
+class SubscriptionStats:
+    received: int = 0
+    handled: int = 0
+    rejected: Counter = field(default_factory=Counter)  # reason -> count
+    overflow: int = 0
+    handler_errors: int = 0
+
+
+class _Subscription:
+    def __init__(self, bus: "Bus", key: str, handler: Handler, expected: type[Message] | None, maxsize: int, latest_only: bool):
+        self.bus, self.key, self.handler, self.expected = bus, key, handler, expected
+        self.latest_only = latest_only
+        self.queue: queue.Queue = queue.Queue(maxsize=maxsize)
+        self.stats = SubscriptionStats()
+        self.zsub = None
+        self._last_log = 0.0
+        self.thread = threading.Thread(target=self._run, name=f"bus-sub:{key}", daemon=True)
+
+    def on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: enqueue only
+        item = (str(sample.key_expr), sample.payload.to_bytes())
+        self.stats.received += 1
+        try:
+            self.queue.put_nowait(item)
+        except queue.Full:
+            self.stats.overflow += 1
+            if self.latest_only:  # drop the oldest, keep the newest
+                try:
+                    self.queue.get_nowait()
+                    self.queue.put_nowait(item)
+                except (queue.Empty, queue.Full):
+                    pass
+
+    def _run(self) -> None:
+        while True:
+            item = self.queue.get()
+            if item is None:
+                return
+            key, payload = item
+            try:
+                msg = decode(payload, self.expected)
+            except DecodeError as exc:
+                reason = str(exc)
+                self.stats.rejected[reason.split(":")[0][:60]] += 1
+                self.bus.rejected_total += 1
+                now = time.monotonic()
+                if now - self._last_log > 5.0:
+                    self._last_log = now
+                    log.warning("dropped a bad message on %s: %s (rejected so far: %d)", key, reason, sum(self.stats.rejected.values()))
+                continue
+            try:
+                self.handler(key, msg)
+                self.stats.handled += 1
+            except Exception:  # a handler bug must not kill the subscription
+                self.stats.handler_errors += 1
+                log.exception("handler for %s failed on a %s message", key, msg.KIND)
+
+    def stop(self) -> None:
+        self.queue.put(None)
+
+
+class Bus:
+    """One Zenoh session of one service instance."""
+
+    def __init__(self, cfg: BusConfig, name: str = "eldercare"):
+        self.cfg = cfg
+        self.name = name
+        self.session: zenoh.Session | None = None
+        self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}
+        self._subs: list[_Subscription] = []
+        self._tokens: list = []
+        self._lock = threading.Lock()
+        self._opened = threading.Event()
+        self._closed = False
+        self.published_total = 0
+        self.publish_errors = 0
+        self.rejected_total = 0
+        self.open_error: str | None = None
+
+    # ---------------------------------------------------------------- session
+    def open(self) -> "Bus":
+        """Open the session (blocks until the router answers in client mode)."""
+        try:
+            session = zenoh.open(zenoh_config(self.cfg))
+        except zenoh.ZError as exc:
+            self.open_error = str(exc)
+            raise
+        with self._lock:
+            if self._closed:
+                session.close()
+                return self
+            self.session = session
+            pending = list(self._subs)
+        for sub in pending:
+            self._declare(sub)
+        self._opened.set()
+        return self
+
+    def open_in_background(self) -> threading.Thread:
+        def run():
+            while not self._closed:
+                try:
+                    self.open()
+                    return
+                except zenoh.ZError as exc:
+                    log.warning("bus: cannot open the Zenoh session (%s); retrying", exc)
+                    time.sleep(1.0)
+        t = threading.Thread(target=run, name="bus-open", daemon=True)
+        t.start()
+        return t
+
+    def wait_open(self, timeout: float | None = None) -> bool:
+        return self._opened.wait(timeout)
+
+    @property
+    def is_open(self) -> bool:
+        return self.session is not None and not self._closed
+
+    def connected(self) -> bool:
+        """Client mode: a router is connected.  Peer mode: the session is open."""
+        s = self.session
+        if s is None or self._closed:
+            return False
+        if self.cfg.mode == "client":
+            try:
+                return len(s.info.routers_zid()) > 0
+            except zenoh.ZError:
+                return False
+        return True
+
+    def readiness(self) -> str | None:
+        """None when usable, else the reason it is not."""
+        if self.session is None:
+            where = ", ".join(self.cfg.connect) or "peers"
+            return f"bus: connecting to {where}" + (f" ({self.open_error})" if self.open_error else "")
+        if not self.connected():
+            return f"bus: no Zenoh router reachable at {', '.join(self.cfg.connect)}"
+        return None
+
+    def close(self) -> None:
+        with self._lock:
+            self._closed = True
+            subs = list(self._subs)
+        for sub in subs:
+            sub.stop()
+        s, self.session = self.session, None
+        if s is not None:
+            try:
+                s.close()
+            except zenoh.ZError:
+                pass
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -------------------------------------------------------------- publishing
+    def publish(self, key: str, msg: Message | bytes, *, drop: bool = False) -> bool:
+        """Publish a message.  ``drop=True``: DROP congestion control (stale data is worthless).
+
+        Returns False (and counts it) when the session is not open or Zenoh refused it.
+        """
+        payload = msg if isinstance(msg, (bytes, bytearray)) else encode(msg)
+        s = self.session
+        if s is None:
+            self.publish_errors += 1
+            return False
+        try:
+            pub = self._publishers.get((key, drop))
+            if pub is None:
+                pub = s.declare_publisher(
+                    key,
+                    congestion_control=zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK,
+                    priority=zenoh.Priority.DATA if drop else zenoh.Priority.INTERACTIVE_HIGH,
+                )
+                self._publishers[(key, drop)] = pub
+            pub.put(payload)
+            self.published_total += 1
+            return True
+        except zenoh.ZError as exc:
+            self.publish_errors += 1
+            log.warning("bus: publish on %s failed: %s", key, exc)
+            return False
+
+    def has_subscribers(self, key: str) -> bool:
+        """Whether anybody subscribes to ``key`` (True when unknown)."""
+        pub = self._publishers.get((key, True)) or self._publishers.get((key, False))
+        if pub is None:
+            return True
+        try:
+            status = pub.matching_status
+            return bool(getattr(status, "matching", status))
+        except (zenoh.ZError, AttributeError):
+            return True
+
+    # ------------------------------------------------------------- subscribing
+    def subscribe(self, key: str, handler: Handler, expected: type[Message] | None = None, *,
+                  maxsize: int = 256, latest_only: bool = False) -> SubscriptionStats:
+        """Call ``handler(key, message)`` on a dispatcher thread for each valid message on ``key``."""
+        sub = _Subscription(self, key, handler, expected, maxsize, latest_only)
+        sub.thread.start()
+        with self._lock:
+            self._subs.append(sub)
+            ready = self.session is not None
+        if ready:
+            self._declare(sub)
+        return sub.stats
+
+    def _declare(self, sub: _Subscription) -> None:
+        assert self.session is not None
+        sub.zsub = self.session.declare_subscriber(sub.key, sub.on_sample)
+
+    def liveliness_token(self, key: str) -> None:
+        if self.session is None:
+            raise RuntimeError("bus is not open")
+        self._tokens.append(self.session.liveliness().declare_token(key))
+
+    def stats(self) -> dict:
+        return {
+            "mode": self.cfg.mode,
+            "connected": self.connected(),
+            "published": self.published_total,
+            "publish_errors": self.publish_errors,
+            "rejected": self.rejected_total,
+            "subscriptions": {
+                s.key: {"received": s.stats.received, "handled": s.stats.handled, "overflow": s.stats.overflow,
+                        "rejected": dict(s.stats.rejected), "handler_errors": s.stats.handler_errors}
+                for s in self._subs
+            },
+        }
+
+
+def run_router(listen: list[str], stop: threading.Event | None = None) -> None:
+    """Run a Zenoh router in this process (the same router code as ``zenohd``)."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("listen/endpoints", json.dumps(listen))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(conf):
+        log.info("zenoh router listening on %s", ", ".join(listen))
+        (stop or threading.Event()).wait()

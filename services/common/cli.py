@@ -1,0 +1,61 @@
+"""``eldercare config …`` and ``eldercare router``."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .config import ConfigError, Site, load_site
+
+
+def site_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--site", required=True, metavar="SITE.yaml", help="site configuration file")
+
+
+def load_site_or_exit(path: str) -> Site:
+    """Load a site file; on errors print them all (with their paths) and exit 2."""
+    try:
+        return load_site(path)
+    except ConfigError as exc:
+        print(f"{exc.source}: invalid site configuration:", file=sys.stderr)
+        for line in exc.errors:
+            print(f"  {line}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _check(args) -> int:
+    try:
+        site = load_site(args.file)
+    except ConfigError as exc:
+        print(f"{exc.source}: {len(exc.errors)} error(s)")
+        for line in exc.errors:
+            print(f"  {line}")
+        return 1
+    cams = sum(len(r.cameras) for r in site.rooms)
+    print(f"{args.file}: OK (site {site.site}: {len(site.rooms)} room(s), {cams} camera(s), {len(site.contacts)} contact(s))")
+    return 0
+
+
+def _schema(args) -> int:
+    print(json.dumps(Site.model_json_schema(), indent=2))
+    return 0
+
+
+def _router(args) -> int:
+    from .bus import run_router
+    run_router(args.listen)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("config", help="check a site file or print the JSON schema of site files")
+    csub = p.add_subparsers(dest="config_command", metavar="ACTION", required=True)
+    c = csub.add_parser("check", help="validate a site file; prints every error with its path, exits 1 on errors")
+    c.add_argument("file", metavar="SITE.yaml")
+    c.set_defaults(func=_check)
+    s = csub.add_parser("schema", help="print the JSON schema of site files")
+    s.set_defaults(func=_schema)
+
+    r = sub.add_parser("router", help="run a Zenoh router in this process (development and the demo)")
+    r.add_argument("--listen", nargs="+", default=["tcp/127.0.0.1:7447"], metavar="ENDPOINT")
+    r.set_defaults(func=_router)

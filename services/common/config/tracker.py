@@ -1,0 +1,23 @@
+"""Tracker parameters (paper section III); defaults are the paper's values where it gives them."""
+from __future__ import annotations
+
+from pydantic import Field
+
+from .base import Model
+
+
+class TrackerParams(Model):
+    explorers: int = Field(400, ge=10, description="Individuals in the explorer race.")
+    race_size: int = Field(50, ge=5, description="Individuals per tracking race.")
+    abduction_fraction: float = Field(0.5, ge=0.0, le=1.0, description="Share of explorers placed by abduction along motion rays (rest: uniform random mutation).")
+    elite_fraction: float = Field(0.3, ge=0.0, le=1.0, description="Share of a race kept by elitism each iteration; the rest is thermal noise around them.")
+    thermal_sigma_m: tuple[float, float, float] = Field((0.08, 0.08, 0.06), description="Gaussian thermal noise (x, y, z) in metres.")
+    birth_threshold: float = Field(0.5, ge=0.0, le=1.0, description="Explorer motion fitness needed to found a race.")
+    death_threshold: float = Field(0.15, ge=0.0, le=1.0, description="Best fitness of a race below this counts towards its death.")
+    death_after_s: float = Field(1.5, gt=0.0, description="A race whose best fitness stays under the death threshold this long dies.")
+    cover_radius_m: float = Field(0.6, gt=0.0, description="An explorer closer than this (in x-y) to a race is covered by it.")
+    merge_radius_m: float = Field(0.3, gt=0.0, description="Two races closer than this (in x-y) are merged.")
+    colour_bin_fraction: float = Field(0.35, gt=0.0, le=1.0, description="HSV histogram bins above this share define a race's colour (paper: 35 %).")
+    colour_relearn_s: float = Field(10.0, gt=0.0, description="Interval at which a race's colour is re-learned from its fittest individuals.")
+    neighbourhood_px: int = Field(5, ge=1, description="Side of the square neighbourhood counted around a projected individual (paper: 5).")
+    seed: int | None = Field(None, description="Random seed (None: from the OS).")
