@@ -1,0 +1,286 @@
+"""The messages the services exchange, and the in-process data the cores share.
+
+Capture and tracker cores speak :class:`MaskFrame` and :class:`ColourModel` directly (that is
+how ``eldercare replay`` and the tests run them); the services put the same data on the bus as
+:class:`Masks` and :class:`ColourModels` messages.
+
+Colour, privacy-first (see docs/PRIVACY.md):
+- capture sends, with each motion mask, coarse HSV histograms of the *motion pixels* of each
+  cell of a coarse grid (``cell_hist``), which the tracker uses to learn a new race's colour;
+- the tracker publishes each race's colour model (HSV boxes) and, per camera, the image
+  rectangle where the race's fittest individuals project (``roi``);
+- capture applies every model to the frame and sends one binary colour mask per race, plus one
+  HSV histogram of the pixels inside that race's rectangle (``race_hist``) for re-learning.
+"""
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .messages import DecodeError, Message, message
+
+# HSV marginal histogram layout: 16 hue bins (OpenCV hue 0..179), 8 saturation, 8 value bins.
+HIST_BINS = (16, 8, 8)
+HIST_LEN = sum(HIST_BINS)
+CAMERA_STATES = ("online", "offline", "reconnecting")
+ALARM_STATES = ("suspected", "confirmed", "acknowledged", "resolved", "cancelled")
+ALARM_KINDS = ("fall", "zone", "inactivity", "camera_offline")
+
+
+# --------------------------------------------------------------- mask packing
+def pack_masks(masks: np.ndarray) -> bytes:
+    """(..., H, W) bool -> zlib-compressed packed bits."""
+    return zlib.compress(np.packbits(np.ascontiguousarray(masks, dtype=bool), axis=None).tobytes(), 6)
+
+
+def unpack_masks(blob: bytes, shape: tuple[int, ...]) -> np.ndarray:
+    n = int(np.prod(shape))
+    try:
+        raw = zlib.decompress(blob, bufsize=(n + 7) // 8 + 64)
+    except zlib.error as exc:
+        raise DecodeError(f"mask blob is not zlib data: {exc}") from None
+    if len(raw) != (n + 7) // 8:
+        raise DecodeError(f"mask blob holds {len(raw) * 8} bits, expected {n} for shape {shape}")
+    return np.unpackbits(np.frombuffer(raw, np.uint8), count=n).astype(bool).reshape(shape)
+
+
+# ----------------------------------------------------------- in-process data
+@dataclass
+class ColourModel:
+    """A race's colour: HSV boxes (OpenCV ranges; hue may wrap: h_lo > h_hi) and per-camera ROIs."""
+
+    race: int
+    boxes: list[tuple[int, int, int, int, int, int]]  # (h_lo, h_hi, s_lo, s_hi, v_lo, v_hi)
+    roi: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
+
+    def to_dict(self) -> dict:
+        return {"race": self.race, "boxes": [list(b) for b in self.boxes], "roi": {k: list(v) for k, v in self.roi.items()}}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ColourModel":
+        try:
+            boxes = [tuple(int(x) for x in b) for b in d["boxes"]]
+            roi = {str(k): tuple(int(x) for x in v) for k, v in d.get("roi", {}).items()}
+            race = int(d["race"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DecodeError(f"colour model: {exc}") from None
+        if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in roi.values()):
+            raise DecodeError("colour model: boxes need 6 values and rois 4")
+        return cls(race, boxes, roi)  # type: ignore[arg-type]
+
+
+@dataclass
+class MaskFrame:
+    """What the capture core makes of one frame (and all the tracker gets to see of it)."""
+
+    camera: str
+    t: float  # capture time, seconds (UTC epoch in services, scenario time in replay)
+    seq: int
+    motion: np.ndarray  # (H, W) bool
+    cell_hist: np.ndarray  # (rows, cols, HIST_LEN) uint16: HSV marginals of motion pixels per cell
+    colour: dict[int, np.ndarray] = field(default_factory=dict)  # race -> (H, W) bool
+    race_hist: dict[int, np.ndarray] = field(default_factory=dict)  # race -> (HIST_LEN,) counts in its ROI
+    greyscale: bool = False
+    lighting_change: bool = False
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.motion.shape  # type: ignore[return-value]
+
+
+# ------------------------------------------------------------------ messages
+@message
+@dataclass
+class Masks(Message):
+    """capture -> tracker, one per processed frame (``.../cam/<camera>/masks``)."""
+
+    KIND: ClassVar[str] = "masks"
+    room: str = ""
+    camera: str = ""
+    width: int = 0
+    height: int = 0
+    motion: bytes = b""
+    grid: list[int] = field(default_factory=lambda: [8, 6])  # cols, rows
+    hist_cells: list[int] = field(default_factory=list)  # row-major indices of the cells sent
+    hist: bytes = b""  # zlib uint16 (len(hist_cells), HIST_LEN)
+    races: list[int] = field(default_factory=list)
+    colour: bytes = b""  # packed (len(races), H, W) bool
+    race_hist: list[list[int]] = field(default_factory=list)  # per race, HIST_LEN counts
+    greyscale: bool = False
+    lighting_change: bool = False
+
+    def validate(self) -> None:
+        if not (0 < self.width <= 4096 and 0 < self.height <= 4096):
+            raise DecodeError(f"masks: bad image size {self.width}x{self.height}")
+        if len(self.grid) != 2 or min(self.grid) < 1:
+            raise DecodeError("masks: grid must be [cols, rows]")
+        if len(self.race_hist) not in (0, len(self.races)):
+            raise DecodeError("masks: race_hist must have one histogram per race")
+
+    @classmethod
+    def from_frame(cls, frame: MaskFrame, room: str, **header: Any) -> "Masks":
+        rows, cols = frame.cell_hist.shape[:2]
+        flat = frame.cell_hist.reshape(rows * cols, HIST_LEN)
+        cells = np.flatnonzero(flat.sum(axis=1) > 0)
+        races = sorted(frame.colour)
+        h, w = frame.shape
+        colour = pack_masks(np.stack([frame.colour[r] for r in races])) if races else b""
+        return cls(
+            room=room, camera=frame.camera, width=w, height=h, motion=pack_masks(frame.motion),
+            grid=[cols, rows], hist_cells=cells.tolist(),
+            hist=zlib.compress(flat[cells].astype("<u2").tobytes()) if len(cells) else b"",
+            races=races, colour=colour,
+            race_hist=[np.asarray(frame.race_hist.get(r, np.zeros(HIST_LEN)), dtype=int).tolist() for r in races] if frame.race_hist else [],
+            greyscale=frame.greyscale, lighting_change=frame.lighting_change,
+            t_ns=int(frame.t * 1e9), seq=frame.seq, **header,
+        )
+
+    def to_frame(self) -> MaskFrame:
+        cols, rows = self.grid
+        hist = np.zeros((rows * cols, HIST_LEN), np.uint16)
+        if self.hist_cells:
+            try:
+                raw = zlib.decompress(self.hist)
+            except zlib.error as exc:
+                raise DecodeError(f"masks: histogram blob is not zlib data: {exc}") from None
+            vals = np.frombuffer(raw, "<u2")
+            if vals.size != len(self.hist_cells) * HIST_LEN or max(self.hist_cells) >= rows * cols or min(self.hist_cells) < 0:
+                raise DecodeError("masks: histogram table does not match its cells")
+            hist[self.hist_cells] = vals.reshape(-1, HIST_LEN)
+        shape = (self.height, self.width)
+        colour = {}
+        if self.races:
+            stack = unpack_masks(self.colour, (len(self.races), *shape))
+            colour = {r: stack[i] for i, r in enumerate(self.races)}
+        race_hist = {r: np.asarray(h, dtype=np.float64) for r, h in zip(self.races, self.race_hist)}
+        return MaskFrame(self.camera, self.t_ns / 1e9, self.seq, unpack_masks(self.motion, shape),
+                         hist.reshape(rows, cols, HIST_LEN), colour, race_hist, self.greyscale, self.lighting_change)
+
+
+@message
+@dataclass
+class CameraState(Message):
+    """capture -> all (``.../cam/<camera>/state``), on every change and every few seconds."""
+
+    KIND: ClassVar[str] = "camera-state"
+    room: str = ""
+    camera: str = ""
+    state: str = "offline"
+    reason: str = ""
+    fps: float = 0.0
+    last_frame_age_s: float | None = None
+    reconnects: int = 0
+
+    def validate(self) -> None:
+        if self.state not in CAMERA_STATES:
+            raise DecodeError(f"camera-state: state {self.state!r} is not one of {', '.join(CAMERA_STATES)}")
+
+
+@message
+@dataclass
+class ColourModels(Message):
+    """tracker -> capture (``.../<room>/colour``): the colour models of the room's live races."""
+
+    KIND: ClassVar[str] = "colour-models"
+    room: str = ""
+    races: list[dict] = field(default_factory=list)
+
+    def models(self) -> list[ColourModel]:
+        return [ColourModel.from_dict(d) for d in self.races]
+
+    def validate(self) -> None:
+        self.models()
+
+
+@dataclass
+class Track:
+    """One tracked person in one iteration (room coordinates, metres)."""
+
+    id: int
+    x: float
+    y: float
+    z: float
+    vx: float = 0.0
+    vy: float = 0.0
+    vz: float = 0.0
+    fitness: float = 0.0
+    colour: str = "#808080"  # learned colour for display, "#rrggbb"
+    age_s: float = 0.0
+    cameras: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        for k in ("x", "y", "z", "vx", "vy", "vz", "fitness", "age_s"):
+            d[k] = round(float(d[k]), 4)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Track":
+        try:
+            return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls) if f.name in d})
+        except TypeError as exc:
+            raise DecodeError(f"track: {exc}") from None
+
+
+@message
+@dataclass
+class Tracks(Message):
+    """tracker -> alarm (``.../<room>/tracks``), every iteration.
+
+    ``lost`` lists the tracks that died in this iteration with their last state, so the alarm
+    service can keep a fall alarm running for a person lost near the floor.
+    """
+
+    KIND: ClassVar[str] = "tracks"
+    room: str = ""
+    iteration: int = 0
+    tracks: list[dict] = field(default_factory=list)
+    lost: list[dict] = field(default_factory=list)
+
+    def validate(self) -> None:
+        for d in (*self.tracks, *self.lost):
+            if not isinstance(d, dict):
+                raise DecodeError("tracks: every track must be an object")
+            t = Track.from_dict(d)
+            for k in ("x", "y", "z"):
+                if not isinstance(getattr(t, k), (int, float)) or not np.isfinite(getattr(t, k)):
+                    raise DecodeError(f"tracks: track {t.id}: {k} must be a finite number")
+
+    def track_list(self) -> list[Track]:
+        return [Track.from_dict(d) for d in self.tracks]
+
+    def lost_list(self) -> list[Track]:
+        return [Track.from_dict(d) for d in self.lost]
+
+
+@message
+@dataclass
+class AlarmEvent(Message):
+    """alarm -> notify, dashboard (``.../<room>/alarms/<alarm-id>``): one state change of one alarm."""
+
+    KIND: ClassVar[str] = "alarm"
+    alarm_id: str = ""
+    room: str = ""
+    kind: str = "fall"
+    state: str = "suspected"
+    reason: str = ""
+    track_id: int | None = None
+    x: float | None = None
+    y: float | None = None
+    z: float | None = None
+    started_ns: int = 0  # when the situation began (e.g. reached the floor)
+    person: str | None = None  # display name, if known
+    zone: str | None = None
+    camera: str | None = None
+
+    def validate(self) -> None:
+        if self.state not in ALARM_STATES:
+            raise DecodeError(f"alarm: state {self.state!r} is not one of {', '.join(ALARM_STATES)}")
+        if self.kind not in ALARM_KINDS:
+            raise DecodeError(f"alarm: kind {self.kind!r} is not one of {', '.join(ALARM_KINDS)}")
+        if not self.alarm_id:
+            raise DecodeError("alarm: alarm_id is empty")

@@ -1,0 +1,52 @@
+import numpy as np
+import pytest
+
+from services.common.messages import DecodeError, decode, encode
+from services.common.schema import (HIST_LEN, AlarmEvent, CameraState, ColourModel, ColourModels, MaskFrame, Masks, Track,
+                                    Tracks, pack_masks, unpack_masks)
+
+
+def test_mask_frame_survives_the_wire():
+    rng = np.random.default_rng(0)
+    motion = np.zeros((240, 320), bool)
+    motion[100:180, 150:190] = True
+    hist = np.zeros((6, 8, HIST_LEN), np.uint16)
+    hist[3, 4] = rng.integers(0, 500, HIST_LEN)
+    colour = {7: motion & (rng.random(motion.shape) > 0.5), 9: ~motion}
+    frame = MaskFrame("cam1", 12.5, 42, motion, hist, colour, {7: np.arange(HIST_LEN, dtype=float), 9: np.ones(HIST_LEN)})
+    msg = decode(encode(Masks.from_frame(frame, room="living", src="capture/cam1")), Masks)
+    back = msg.to_frame()
+    assert back.camera == "cam1" and back.seq == 42 and back.t == pytest.approx(12.5)
+    assert np.array_equal(back.motion, motion)
+    assert np.array_equal(back.cell_hist, hist)
+    assert set(back.colour) == {7, 9} and all(np.array_equal(back.colour[r], colour[r]) for r in colour)
+    np.testing.assert_array_equal(back.race_hist[7], np.arange(HIST_LEN))
+
+
+def test_masks_are_small_on_the_wire():
+    motion = np.zeros((240, 320), bool)
+    motion[90:200, 140:175] = True
+    frame = MaskFrame("cam1", 0.0, 1, motion, np.zeros((6, 8, HIST_LEN), np.uint16))
+    assert len(encode(Masks.from_frame(frame, room="r"))) < 700
+
+
+def test_unpack_rejects_a_mask_of_the_wrong_size():
+    blob = pack_masks(np.ones((10, 10), bool))
+    with pytest.raises(DecodeError, match="expected 400"):
+        unpack_masks(blob, (20, 20))
+    with pytest.raises(DecodeError, match="not zlib"):
+        unpack_masks(b"garbage", (2, 2))
+
+
+def test_track_and_alarm_messages_validate_content():
+    t = Track(3, 1.0, 2.0, 0.1, cameras=["cam1"])
+    msg = decode(encode(Tracks(room="living", tracks=[t.to_dict()])), Tracks)
+    assert msg.track_list() == [t]
+    with pytest.raises(DecodeError, match="finite number"):
+        decode(encode(Tracks(room="r", tracks=[{"id": 1, "x": "a", "y": 0, "z": 0}])))
+    with pytest.raises(DecodeError, match="state 'weird'"):
+        decode(encode(AlarmEvent(alarm_id="a1", state="weird")))
+    with pytest.raises(DecodeError, match="state 'sleepy'"):
+        decode(encode(CameraState(state="sleepy")))
+    models = decode(encode(ColourModels(room="r", races=[ColourModel(1, [(0, 10, 50, 255, 50, 255)], {"cam1": (1, 2, 3, 4)}).to_dict()])))
+    assert models.models()[0].roi == {"cam1": (1, 2, 3, 4)}
