@@ -1,0 +1,24 @@
+description: A person walks across the room and leaves through the door at ~9 s; the room stays empty afterwards.
+duration_s: 20
+fps: 15
+room:
+  size: [6.0, 4.0, 2.7]
+  floor: {texture: planks, colour: [150, 110, 75]}
+  walls: [215, 210, 195]
+  furniture:
+    - {id: sofa, kind: sofa, min: [0.4, 3.05, 0], max: [2.4, 3.95, 0.45], back: north, colour: [120, 60, 50]}
+    - {id: table, kind: table, min: [2.6, 0.5, 0], max: [3.8, 1.3, 0.74]}
+    - {id: wardrobe, kind: wardrobe, min: [5.4, 1.4, 0], max: [5.95, 2.6, 2.0]}
+  doors:
+    - {id: hall, wall: south, at: 5.0}
+people:
+  - id: anna
+    height: 1.68
+    shirt: magenta
+    trousers: navy
+    start: {at: [1.0, 2.0], heading: 0}
+    actions:
+      - walk: {to: [3.2, 2.2], speed: 1.0}
+      - stand: 2
+      - leave: {door: hall, speed: 1.0}
+expect: {fall_alarm: false, people: 1}

@@ -1,0 +1,25 @@
+description: A person lies down on the sofa for 80 s and gets up (must not alarm).
+duration_s: 100
+fps: 15
+room:
+  size: [6.0, 4.0, 2.7]
+  floor: {texture: planks, colour: [150, 110, 75]}
+  walls: [215, 210, 195]
+  furniture:
+    - {id: sofa, kind: sofa, min: [0.4, 3.05, 0], max: [2.4, 3.95, 0.45], back: north, colour: [120, 60, 50]}
+    - {id: table, kind: table, min: [2.6, 0.5, 0], max: [3.8, 1.3, 0.74]}
+    - {id: wardrobe, kind: wardrobe, min: [5.4, 1.4, 0], max: [5.95, 2.6, 2.0]}
+  doors:
+    - {id: hall, wall: south, at: 5.0}
+people:
+  - id: bob
+    height: 1.72
+    shirt: green
+    trousers: black
+    start: {at: [3.5, 2.0], heading: 180}
+    actions:
+      - walk: {to: [1.4, 2.5], speed: 0.9}
+      - lie_down: {on: sofa, duration: 80}
+      - stand_up: 2
+      - walk: {to: [3.0, 2.0], speed: 0.9}
+expect: {fall_alarm: false, people: 1}
