@@ -1,0 +1,226 @@
+"""The evolutive multimodal 3D tracker (paper section III): masks of all cameras -> tracks.
+
+One iteration:
+1. the explorer race is generated anew (random mutation + abduction) and, with every tracking
+   race, evaluated in one batch over all cameras;
+2. each race's position is the fitness-weighted mean of its individuals;
+3. explorers near a race replace its worst individuals when fitter; fit explorers not covered
+   by any race found a new race;
+4. races whose best fitness stays under the death threshold die; races that stay on top of each
+   other merge;
+5. the next generation of each race: elitism + thermal noise.
+
+The core does no I/O and reads no clock: ``step(t, frames)`` gets the scene time and the latest
+mask frame of each camera (None: that camera is offline) and returns tracks and colour models.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..common import colour as hsv
+from ..common.camera import Camera
+from ..common.config import Room, TrackerParams
+from ..common.schema import ColourModel, MaskFrame, Track
+from . import colour
+from .explorers import Explorers
+from .fitness import CameraRig, FitnessModel, Scores
+from .races import RaceInfo, Races
+
+
+@dataclass
+class TrackerOutput:
+    t: float
+    iteration: int
+    tracks: list[Track]
+    lost: list[Track]  # confirmed tracks that died in this step, with their last state
+    models: list[ColourModel]
+    born: list[int] = field(default_factory=list)
+
+
+class TrackerCore:
+    def __init__(self, room: Room, cameras: dict[str, Camera], params: TrackerParams | None = None, seed: int | None = None):
+        self.room = room
+        self.p = params or room.tracker
+        p = self.p
+        self.rig = CameraRig(cameras)
+        self.lo = np.array(room.bounds.min, float)
+        self.hi = np.array(room.bounds.max, float)
+        self.fitness = FitnessModel(self.rig, p.neighbourhood_px, p.drop_worst_camera)
+        self.explorers = Explorers(self.rig.cameras, self.lo, self.hi, p.explorers, p.abduction_fraction)
+        self.races = Races(p.race_size, self.lo, self.hi)
+        self.rng = np.random.default_rng(p.seed if seed is None else seed)
+        self.sigma = np.array(p.thermal_sigma_m, float)
+        self.floor = 1.0 / (p.neighbourhood_px ** 2)  # the minimum probability of eqs. 2 and 5
+        self.iteration = 0
+        self.frames: list[MaskFrame | None] = [None] * len(self.rig.ids)
+        self._close_since: dict[tuple[int, int], float] = {}
+        self._hold = False
+        self._t_prev: float | None = None
+        self._last_scores: tuple[Scores, int] | None = None
+
+    # ------------------------------------------------------------------ step
+    def step(self, t: float, frames: dict[str, MaskFrame | None]) -> TrackerOutput:
+        """Feed the latest masks of every camera at time t and run the configured iterations."""
+        unknown = set(frames) - set(self.rig.ids)
+        if unknown:
+            raise KeyError(f"masks from unknown camera(s) {', '.join(sorted(unknown))} (room {self.room.id} has {', '.join(self.rig.ids)})")
+        self.frames = [frames.get(cid) for cid in self.rig.ids]
+        for c, f in enumerate(self.frames):
+            if f is not None and f.shape != (self.rig.size[c, 1], self.rig.size[c, 0]):
+                raise ValueError(f"camera {self.rig.ids[c]}: mask is {f.shape[1]}x{f.shape[0]}, calibration is {self.rig.size[c, 0]}x{self.rig.size[c, 1]}")
+        motion = [f.motion if f is not None else None for f in self.frames]
+        races_with_colour = {r.id for r in self.races.info if r.colour is not None}
+        colour_masks = {rid: [f.colour.get(rid) if f is not None else None for f in self.frames] for rid in races_with_colour}
+        self.fitness.set_masks(motion, {k: v for k, v in colour_masks.items() if any(m is not None for m in v)})
+        self.explorers.set_motion(motion, self.rng)
+        # a global lighting change makes every mask unreliable for a moment: nobody dies then
+        self._hold = any(f is not None and f.lighting_change for f in self.frames)
+        lost: list[Track] = []
+        born: list[int] = []
+        for _ in range(self.p.iterations_per_frame):
+            l, b = self._iterate(t)
+            lost += l
+            born += b
+        self._t_prev = t
+        self._per_step(t)
+        return TrackerOutput(t, self.iteration, self.tracks(), lost, self.colour_models(), born)
+
+    def _iterate(self, t: float) -> tuple[list[Track], list[int]]:
+        self.iteration += 1
+        p = self.p
+        races = self.races
+        explorers = self.explorers.generate(self.rng)
+        E, R, M = len(explorers), len(races), races.size
+        points = np.concatenate([explorers, races.pop.reshape(-1, 3)])
+        race_of = np.concatenate([np.full(E, -1, np.int64), np.repeat(races.ids, M)])
+        scores = self.fitness.evaluate(points, race_of)
+        explorer_fit = self.fitness.explorer_fitness(scores, slice(0, E))
+        if R:
+            races.fit = self.fitness.race_fitness(scores, slice(E, None)).reshape(R, M)
+            races.confine(p.race_radius_m)
+            races.update_positions(t, self.floor, p.weight_power)
+            self._timers(t)
+            races.inject(explorers, explorer_fit, p.cover_radius_m)
+            self._last_scores = (scores, E)
+        lost = self._deaths(t)
+        self._merge(t)
+        born = self._births(t, explorers, explorer_fit)
+        drift = None
+        if len(races) and self._t_prev is not None and t > self._t_prev:
+            dt = (t - self._t_prev) / max(1, p.iterations_per_frame)
+            drift = races.velocity * dt
+        races.next_generation(self.rng, p.elite_fraction, self.sigma, self.floor, drift)
+        return lost, born
+
+    # ------------------------------------------------------------ operators
+    def _timers(self, t: float) -> None:
+        """Death and confirmation timers from each race's best fitness."""
+        p = self.p
+        best = self.races.fit.max(axis=1)
+        for b, info in zip(best, self.races.info):
+            if b < p.death_threshold:
+                if not self._hold:
+                    info.low_since = t if info.low_since is None else info.low_since
+                info.good_since = None
+            else:
+                info.low_since = None
+                info.good_since = t if info.good_since is None else info.good_since
+                if not info.confirmed and t - info.good_since >= p.confirm_s:
+                    info.confirmed = True
+
+    def _per_step(self, t: float) -> None:
+        """Once per set of masks: cameras used, colour learning and ROIs of each race."""
+        races = self.races
+        if not len(races) or self._last_scores is None:
+            return
+        scores, E = self._last_scores
+        C, M = len(self.rig.ids), races.size
+        R = min(len(races), (scores.seen.shape[1] - E) // M)
+        seen = scores.seen[:, E:E + R * M].reshape(C, R, M)
+        pts = races.pop[:R].reshape(-1, 3)
+        # ROIs and cells are read by capture in the real (distorted) image
+        uv = np.stack([np.rint(self.rig.project_image(c, pts)) for c in range(C)]).astype(np.int64).reshape(C, R, M, 2)
+        for r, info in enumerate(races.info[:R]):
+            info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
+            self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
+
+    def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray) -> None:
+        p = self.p
+        rois = colour.roi(uv, seen, fit, self.rig.size)
+        if info.colour is None:
+            boxes = colour.learn(colour.cell_histogram(self.frames, uv, seen), p.colour_bin_fraction)
+            if boxes:
+                info.colour = ColourModel(info.id, boxes)
+                info.colour_learned_at = t
+        elif t - info.colour_learned_at >= p.colour_relearn_s:
+            boxes = colour.learn(colour.race_histogram(self.frames, info.id), p.colour_bin_fraction)
+            info.colour_learned_at = t
+            if boxes:
+                info.colour = ColourModel(info.id, boxes)
+        if info.colour is not None:
+            info.colour.roi = {cid: r for cid, r in zip(self.rig.ids, rois) if r is not None}
+
+    def _deaths(self, t: float) -> list[Track]:
+        races, p = self.races, self.p
+        if not len(races):
+            return []
+        keep = np.array([
+            r.low_since is None or t - r.low_since < (p.death_after_s if r.confirmed else p.confirm_s)
+            for r in races.info
+        ])
+        last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
+        gone = races.remove(keep)
+        return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
+
+    def _merge(self, t: float) -> None:
+        """Two races on one person merge (the younger one goes) once they stay close for a while."""
+        races, p = self.races, self.p
+        if len(races) < 2:
+            self._close_since.clear()
+            return
+        pos = races.positions()
+        d = np.linalg.norm(pos[:, None, :2] - pos[None, :, :2], axis=2)
+        ids = [r.id for r in races.info]
+        close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < p.merge_radius_m, 1)))}
+        self._close_since = {k: self._close_since.get(k, t) for k in close}
+        drop = {max(a, b) for (a, b), since in self._close_since.items() if t - since >= p.merge_after_s}
+        if drop:
+            races.remove(np.array([r.id not in drop for r in races.info]))
+            self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & drop)}
+
+    def _births(self, t: float, explorers: np.ndarray, fit: np.ndarray) -> list[int]:
+        """The fittest explorer above the birth threshold that no race covers founds a new race."""
+        p, races = self.p, self.races
+        good = fit >= p.birth_threshold
+        if not good.any() or len(races) >= p.max_races:
+            return []
+        cand = np.flatnonzero(good)
+        if len(races):
+            d = np.linalg.norm(explorers[cand, None, :2] - races.positions()[None, :, :2], axis=2).min(axis=1)
+            cand = cand[d > p.cover_radius_m]
+            if not len(cand):
+                return []
+        best = cand[np.argmax(fit[cand])]
+        near = cand[np.linalg.norm(explorers[cand, :2] - explorers[best, :2], axis=1) < p.cover_radius_m]
+        seeds = explorers[near[np.argsort(-fit[near])]]
+        info = races.found(seeds, t, self.rng, self.sigma)
+        return [info.id]
+
+    # --------------------------------------------------------------- output
+    def _track(self, r: RaceInfo, t: float, position: np.ndarray, velocity: np.ndarray, best: float) -> Track:
+        x, y, z = position
+        vx, vy, vz = velocity
+        return Track(r.id, float(x), float(y), float(z), float(vx), float(vy), float(vz), best,
+                     hsv.display_colour(r.colour.boxes) if r.colour else "#808080", float(t - r.born), list(r.cameras))
+
+    def tracks(self) -> list[Track]:
+        t = self._t_prev if self._t_prev is not None else 0.0
+        races = self.races
+        best = races.fit.max(axis=1) if len(races) else []
+        return [self._track(r, t, races.position[i], races.velocity[i], float(best[i]))
+                for i, r in enumerate(races.info) if r.confirmed]
+
+    def colour_models(self) -> list[ColourModel]:
+        return [r.colour for r in self.races.info if r.colour is not None]
