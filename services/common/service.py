@@ -79,6 +79,10 @@ class Service:
         """Service-specific part of ``/status``."""
         return {}
 
+    def readyz_details(self) -> dict[str, Any]:
+        """Extra keys of the ``/readyz`` answer (e.g. a note that the service runs in dry-run)."""
+        return {}
+
     def metric_families(self) -> Iterable:
         """Extra Prometheus metric families."""
         return ()
@@ -201,7 +205,7 @@ class Service:
         @app.get("/readyz", tags=["health"], summary="200 when dependencies are up, 503 with the reasons otherwise")
         def readyz():
             reasons = self.reasons()
-            return JSONResponse({"ready": not reasons, "reasons": reasons}, status_code=200 if not reasons else 503)
+            return JSONResponse({**self.readyz_details(), "ready": not reasons, "reasons": reasons}, status_code=200 if not reasons else 503)
 
         @app.get("/status", tags=["health"], summary="Details of this instance")
         def status():

@@ -1,0 +1,106 @@
+"""A notify service under test: the real service (in a thread or as an `eldercare notify` process),
+a real router, the fake Twilio, a stand-in for the alarm service's ack endpoint, and a bus
+publisher for alarm events."""
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import httpx
+from fastapi import FastAPI, Request
+
+from helpers.inproc import ServerThread, wait_until
+from helpers.procs import free_port
+from services.common import keys
+from services.common.bus import Bus
+from services.common.config.site import BusConfig
+from services.common.schema import AlarmEvent
+
+from .conftest import site_data
+
+API_TOKEN = "test-api-token"
+
+
+class AlarmApiStub:
+    """Stands in for the alarm service's ``POST /alarms/{id}/ack`` (services.alarm is being written
+    by another engineer): records each acknowledgement and its bearer token."""
+
+    def __init__(self):
+        self.acks: list[SimpleNamespace] = []
+        app = FastAPI()
+
+        @app.post("/alarms/{alarm_id}/ack")
+        async def ack(alarm_id: str, request: Request):
+            self.acks.append(SimpleNamespace(alarm_id=alarm_id, authorization=request.headers.get("Authorization"), body=await request.json()))
+            return {"alarm_id": alarm_id, "state": "acknowledged"}
+
+        self.server = ServerThread(SimpleNamespace(app=app, port=free_port()))
+        self.url = self.server.url
+
+    def __enter__(self):
+        self.server.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.server.__exit__(*exc)
+
+
+def secrets_env(monkeypatch, fake) -> None:
+    monkeypatch.setenv("ELDERCARE_TWILIO_ACCOUNT_SID", fake.account_sid)
+    monkeypatch.setenv("ELDERCARE_TWILIO_AUTH_TOKEN", fake.auth_token)
+    monkeypatch.setenv("ELDERCARE_API_TOKEN", API_TOKEN)
+
+
+def notify_site(tmp_path, router, fake, alarm_api, port: int, escalation: dict | None = None, **notify) -> dict:
+    data = site_data(tmp_path, twilio_base_url=fake.url, public_base_url=f"http://127.0.0.1:{port}",
+                     alarm_api_url=alarm_api.url, **notify)
+    data["bus"] = {"mode": "client", "connect": [router.endpoint]}
+    data["services"]["notify"] = {"host": "127.0.0.1", "port": port}
+    if escalation:
+        data["escalation"].update(escalation)
+    return data
+
+
+class Publisher:
+    """A bus client that publishes alarm events as the alarm service would."""
+
+    def __init__(self, router, site: str = "grandma-flat"):
+        self.site = site
+        self.bus = Bus(BusConfig(mode="client", connect=[router.endpoint]), "test-alarm")
+        self.bus.open()
+
+    def publish(self, ev: AlarmEvent) -> None:
+        assert self.bus.publish(keys.alarm(self.site, ev.room, ev.alarm_id), ev)
+
+    def publish_until(self, ev: AlarmEvent, predicate, timeout: float = 15.0):
+        """Publish (again every half second: events are idempotent) until ``predicate()`` holds."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.publish(ev)
+            end = time.monotonic() + 0.5
+            while time.monotonic() < end:
+                value = predicate()
+                if value:
+                    return value
+                time.sleep(0.02)
+        raise AssertionError(f"{ev.state} event for {ev.alarm_id} had no effect within {timeout} s")
+
+    def close(self) -> None:
+        self.bus.close()
+
+
+def wait_subscribed(url: str, site: str = "grandma-flat", timeout: float = 20.0) -> None:
+    """Until the service is ready and subscribed to the alarm events."""
+    key = keys.all_alarms(site)
+
+    def ok():
+        try:
+            st = httpx.get(url + "/status", timeout=2).json()
+        except httpx.HTTPError:
+            return False
+        return st["ready"] and key in st["bus"]["subscriptions"]
+    wait_until(ok, timeout=timeout)
+
+
+def notifications(url: str, alarm: str) -> list[dict]:
+    return httpx.get(url + "/notifications", params={"alarm": alarm}, timeout=5).json()["notifications"]

@@ -1,0 +1,166 @@
+"""The notify service end to end: alarm events over a real router, the real twilio client against
+the fake Twilio, status callbacks and keypad answers coming back over HTTP."""
+from contextlib import ExitStack
+
+import httpx
+import pytest
+
+from helpers.fake_twilio import FakeTwilio, twilio_signature
+from helpers.inproc import ServerThread, wait_until
+from helpers.procs import free_port
+from services.notify.service import NotifyService
+
+from .conftest import DAUGHTER, NEIGHBOUR, fall, make_site
+from .harness import API_TOKEN, AlarmApiStub, Publisher, notifications, notify_site, secrets_env, wait_subscribed
+
+
+@pytest.fixture
+def world(tmp_path, notify_router, no_secrets):
+    """Start a notify service with ``world(**notify_overrides)``; everything stops at the end."""
+    with ExitStack() as stack:
+        fake = stack.enter_context(FakeTwilio())
+        alarm_api = stack.enter_context(AlarmApiStub())
+        pub = Publisher(notify_router)
+        stack.callback(pub.close)
+        secrets_env(no_secrets, fake)
+
+        def start(escalation=None, credentials=True, **notify):
+            if not credentials:
+                for name in ("TWILIO_ACCOUNT_SID", "TWILIO_AUTH_TOKEN"):
+                    no_secrets.delenv(f"ELDERCARE_{name}")
+            port = free_port()
+            site = make_site(notify_site(tmp_path, notify_router, fake, alarm_api, port, escalation, **notify))
+            svc = NotifyService(site)
+            srv = stack.enter_context(ServerThread(svc))
+            wait_subscribed(srv.url)
+            return srv
+
+        yield start, fake, alarm_api, pub
+
+
+def rows_by(url, alarm, **match):
+    return [r for r in notifications(url, alarm) if all(r[k] == v for k, v in match.items())]
+
+
+def test_a_confirmed_fall_sends_sms_and_call_and_status_callbacks_record_delivery(world):
+    start, fake, _, pub = world
+    srv = start()
+    pub.publish(fall("suspected"))
+    pub.publish_until(fall("confirmed"), lambda: len(fake.created()) == 2)
+    sms, call = fake.created("Messages", DAUGHTER)[0], fake.created("Calls", DAUGHTER)[0]
+    assert "Rosa puede haberse caído en Living room" in sms.params["Body"]
+    assert sms.params["MediaUrl"].startswith(f"{srv.url}/maps/fall-1.png?token=")
+    assert "<Gather" in call.params["Twiml"]
+    wait_until(lambda: rows_by(srv.url, "fall-1", channel="sms", delivery="delivered"))
+    wait_until(lambda: rows_by(srv.url, "fall-1", channel="call", delivery="no-answer"))
+    row = rows_by(srv.url, "fall-1", channel="sms")[0]
+    assert (row["state"], row["provider_id"], row["attempts"], row["step"]) == ("sent", sms.sid, 1, "0")
+
+    png = httpx.get(sms.params["MediaUrl"], timeout=5)
+    assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    assert httpx.get(f"{srv.url}/maps/fall-1.png?token=guess", timeout=5).status_code == 404
+    assert all(cb.status == 204 for cb in fake.callbacks)  # every callback was accepted
+
+
+def test_500s_and_a_timeout_are_retried_with_backoff_and_the_sms_goes_out_once(world):
+    start, fake, _, pub = world
+    fake.script("Messages", status=500, times=2)
+    fake.script("Messages", delay=1.5)  # longer than request_timeout_s = 1
+    srv = start()
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Messages"), timeout=20)
+    posts = fake.posts("Messages")
+    assert [p.status for p in posts] == [500, 500, 500, 201]  # the timed-out one is the third
+    gaps = [b.t - a.t for a, b in zip(posts, posts[1:])]
+    assert gaps[0] >= 0.18 and gaps[1] >= 0.38  # 0.2 s, then 0.4 s
+    row = wait_until(lambda: rows_by(srv.url, "fall-1", channel="sms", state="sent"))[0]
+    assert row["attempts"] == 4 and row["provider_id"] == posts[-1].sid
+    assert len(fake.created("Messages")) == 1
+
+
+def test_a_429_is_backed_off_for_the_retry_after_twilio_gives(world):
+    start, fake, _, pub = world
+    fake.script("Calls", status=429, retry_after=1)
+    srv = start()
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Calls"), timeout=20)
+    posts = fake.posts("Calls")
+    assert [p.status for p in posts] == [429, 201]
+    assert posts[1].t - posts[0].t >= 0.95  # Retry-After: 1, not the 0.2 s backoff
+    assert rows_by(srv.url, "fall-1", channel="call")[0]["attempts"] == 2
+
+
+def test_an_invalid_number_is_recorded_and_escalated_past_without_waiting_for_the_step_timeout(world):
+    start, fake, _, pub = world
+    fake.invalid.add(DAUGHTER)
+    srv = start(escalation={"step_timeout_s": 60})
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Messages", NEIGHBOUR), timeout=10)
+    failed = rows_by(srv.url, "fall-1", contact="daughter")
+    assert {(r["channel"], r["state"], r["error_code"]) for r in failed} == {("sms", "failed", 21211), ("call", "failed", 21211)}
+    assert [p.status for p in fake.posts() if p.params.get("To") == DAUGHTER] == [400, 400]  # never retried
+    assert rows_by(srv.url, "fall-1", contact="neighbour")[0]["step"] == "1"
+
+
+def test_pressing_1_on_the_call_acknowledges_through_the_alarm_service_and_stops_the_escalation(world):
+    start, fake, alarm_api, pub = world
+    fake.answer[DAUGHTER] = "1"
+    srv = start(escalation={"step_timeout_s": 2})
+    pub.publish_until(fall("confirmed"), lambda: alarm_api.acks, timeout=15)
+    ack = alarm_api.acks[0]
+    assert (ack.alarm_id, ack.authorization, ack.body) == ("fall-1", f"Bearer {API_TOKEN}", {"by": "daughter", "via": "keypad"})
+    gather = [cb for cb in fake.callbacks if "/twilio/gather" in cb.url][0]
+    assert gather.status == 200 and "Gracias. La alarma está confirmada." in gather.body
+    wait_until(lambda: rows_by(srv.url, "fall-1", channel="alarm-api", state="sent"))
+    pub.publish(fall("acknowledged"))  # the alarm service's echo changes nothing
+    import time
+    time.sleep(3.0)  # past the 2 s step timeout: the neighbour must not be told
+    assert not fake.created(to=NEIGHBOUR)
+    assert len(fake.created("Calls")) == 1 and len(fake.created("Messages")) == 1
+
+
+def test_an_acknowledged_event_tells_everyone_notified_once_by_sms_and_stops(world):
+    start, fake, _, pub = world
+    srv = start(escalation={"step_timeout_s": 1})
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Messages", NEIGHBOUR), timeout=15)
+    pub.publish_until(fall("acknowledged"), lambda: len(rows_by(srv.url, "fall-1", purpose="acknowledged", state="sent")) == 2)
+    bodies = {p.params["To"]: p.params["Body"] for p in fake.created("Messages") if "taking care" in p.params["Body"] or "se ocupa" in p.params["Body"]}
+    assert set(bodies) == {DAUGHTER, NEIGHBOUR}
+    assert len(fake.created("Calls")) == 1  # nobody is called to hear it is over
+    pub.publish(fall("acknowledged"))
+    import time
+    time.sleep(1.5)
+    assert len(fake.created("Messages")) == 4  # 2 alarms + 2 acknowledgements, nothing more
+
+
+def test_twilio_callbacks_with_a_bad_signature_are_refused(world):
+    start, fake, _, _ = world
+    srv = start()
+    url = f"{srv.url}/twilio/status"
+    params = {"MessageSid": "SM0", "MessageStatus": "delivered"}
+    assert httpx.post(url, data=params, headers={"X-Twilio-Signature": "forged"}).status_code == 403
+    assert httpx.post(url, data=params).status_code == 403
+    good = twilio_signature(fake.auth_token, url, params)
+    assert httpx.post(url, data=params, headers={"X-Twilio-Signature": good}).status_code == 204
+    gather = f"{srv.url}/twilio/gather?alarm=fall-1&contact=daughter&step=0"
+    assert httpx.post(gather, data={"Digits": "1"}, headers={"X-Twilio-Signature": good}).status_code == 403
+
+
+def test_without_credentials_it_runs_in_dry_run_is_ready_and_says_so_and_shows_no_secret(world, no_secrets):
+    start, fake, _, pub = world
+    no_secrets.setenv("ELDERCARE_WEBHOOK_SECRET", "very-secret-webhook-key")
+    srv = start(credentials=False)
+    ready = srv.get("/readyz")
+    assert ready.status_code == 200 and ready.json()["dry_run"] is True
+    assert "no Twilio credentials" in ready.json()["notes"][0]
+    pub.publish_until(fall("confirmed"), lambda: rows_by(srv.url, "fall-1", state="dry-run"))
+    assert fake.requests == []
+    status = srv.get("/status").text
+    assert "very-secret-webhook-key" not in status and API_TOKEN not in status
+    assert "environment ELDERCARE_WEBHOOK_SECRET" in status
+
+
+def test_a_bad_payload_on_the_alarm_key_is_counted_and_the_next_event_still_works(world):
+    start, fake, _, pub = world
+    srv = start()
+    pub.bus.publish("eldercare/grandma-flat/living/alarms/junk", b"not a message")
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Messages"))
+    subs = srv.get("/status").json()["bus"]["subscriptions"]
+    assert sum(sum(s["rejected"].values()) for s in subs.values()) >= 1
