@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .body import Dimensions, Pose, grounded, lerp, rotation, skeleton
+from .body import Dimensions, Pose, grounded, lerp, rotation, sample_points, skeleton
+from .room import furniture_boxes
 
 STEP_TURN_RATE = np.pi  # rad/s when turning on the spot
 DOOR_OUT, DOOR_IN = 0.6, 0.7  # metres outside / inside the wall where enter starts and leave ends
@@ -385,7 +386,11 @@ def _fall(b: _Builder, a, path: str) -> None:
     _require(b, path, "fall", "standing")
     direction = "right" if a.direction == "sideways" else a.direction
     seg = FallSeg(b.t, b.t + a.duration, b.pose, direction, b.dim)
-    pts = np.vstack(skeleton(seg.sample(seg.t1)[0], b.dim))
+    pts = sample_points(*skeleton(seg.sample(seg.t1)[0], b.dim), per_part=4)
+    for f in b.room.furniture:
+        for box in furniture_boxes(f):
+            if f.kind != "table" and np.all((pts > box.lo + 0.03) & (pts < box.hi - 0.03), axis=1).any():
+                raise TimelineError(path, f"falling {a.direction} at ({b.xy[0]:.2f}, {b.xy[1]:.2f}) would put the body through {f.id!r}")
     X, Y, _ = b.room.size
     if pts[:, 0].min() < 0.05 or pts[:, 1].min() < 0.05 or pts[:, 0].max() > X - 0.05 or pts[:, 1].max() > Y - 0.05:
         raise TimelineError(path, f"falling {a.direction} at ({b.xy[0]:.2f}, {b.xy[1]:.2f}) would put the body through a wall")

@@ -13,9 +13,7 @@ import numpy as np
 
 from services.common.camera import Camera
 
-from .room import CameraRays
-
-_CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=np.float64)
+from .room import CameraRays, image_boxes
 
 
 @dataclass
@@ -26,27 +24,6 @@ class FrameBuffers:
     depth: np.ndarray  # (H, W) float32
     labels: np.ndarray  # (H, W) int16, 0 = no person
     own: dict[int, int]  # label -> body pixels of that person ignoring everything else (its full silhouette in the image)
-
-
-def image_boxes(cam: Camera, a: np.ndarray, b: np.ndarray, r: np.ndarray, margin: int = 2) -> np.ndarray:
-    """Pixel boxes (N, 4) u0, v0, u1, v1 (exclusive ends) covering each capsule; empty when outside the image."""
-    lo = np.minimum(a, b) - r[:, None]
-    hi = np.maximum(a, b) + r[:, None]
-    corners = lo[:, None] + (hi - lo)[:, None] * _CORNERS  # (N, 8, 3)
-    proj = cam.project(corners.reshape(-1, 3))
-    uv = proj.uv.reshape(-1, 8, 2)
-    front = proj.in_front.reshape(-1, 8)
-    u0 = np.floor(uv[..., 0].min(1)) - margin
-    v0 = np.floor(uv[..., 1].min(1)) - margin
-    u1 = np.ceil(uv[..., 0].max(1)) + margin + 1
-    v1 = np.ceil(uv[..., 1].max(1)) + margin + 1
-    boxes = np.stack([u0, v0, u1, v1], axis=1)
-    partly_behind = ~front.all(1) & front.any(1)
-    boxes[partly_behind] = [0, 0, cam.width, cam.height]
-    boxes[~front.any(1)] = 0
-    boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, cam.width)
-    boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, cam.height)
-    return boxes.astype(np.int64)
 
 
 def _sphere_t(rd_oc: np.ndarray, oc_oc: float, r: float) -> np.ndarray:

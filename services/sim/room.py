@@ -16,6 +16,7 @@ from services.common.camera import Camera
 
 from .scenario import Furniture, Lighting, RoomSpec
 
+_CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=np.float64)
 CORRIDOR_DEPTH = 1.5  # metres behind an open door
 FURNITURE_COLOURS = {"sofa": (120, 60, 50), "bed": (200, 195, 215), "table": (140, 100, 60), "chair": (110, 80, 50),
                      "wardrobe": (170, 140, 100), "cabinet": (160, 150, 140), "box": (150, 150, 150)}
@@ -48,6 +49,27 @@ class CameraRays:
 class StaticScene:
     radiance: np.ndarray  # (H, W, 3) float32, BGR at light level 1
     depth: np.ndarray  # (H, W) float32 camera z
+
+
+def image_boxes(cam: Camera, a: np.ndarray, b: np.ndarray, r: np.ndarray, margin: int = 2) -> np.ndarray:
+    """Pixel boxes (N, 4) u0, v0, u1, v1 (exclusive ends) covering each capsule; empty when outside the image."""
+    lo = np.minimum(a, b) - r[:, None]
+    hi = np.maximum(a, b) + r[:, None]
+    corners = lo[:, None] + (hi - lo)[:, None] * _CORNERS  # (N, 8, 3)
+    proj = cam.project(corners.reshape(-1, 3))
+    uv = proj.uv.reshape(-1, 8, 2)
+    front = proj.in_front.reshape(-1, 8)
+    u0 = np.floor(uv[..., 0].min(1)) - margin
+    v0 = np.floor(uv[..., 1].min(1)) - margin
+    u1 = np.ceil(uv[..., 0].max(1)) + margin + 1
+    v1 = np.ceil(uv[..., 1].max(1)) + margin + 1
+    boxes = np.stack([u0, v0, u1, v1], axis=1)
+    partly_behind = ~front.all(1) & front.any(1)
+    boxes[partly_behind] = [0, 0, cam.width, cam.height]
+    boxes[~front.any(1)] = 0
+    boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, cam.width)
+    boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, cam.height)
+    return boxes.astype(np.int64)
 
 
 def furniture_boxes(f: Furniture) -> list[Box]:
@@ -164,7 +186,12 @@ def render_static(cam: Camera, rays: CameraRays, room: RoomSpec, lighting: Light
     # furniture
     for f in room.furniture:
         for box in furniture_boxes(f):
-            t_in, t_out, ax = _slab(o, d, box.lo, box.hi)
+            (u0, v0, u1, v1), = image_boxes(cam, box.lo[None], box.hi[None], np.zeros(1))
+            if u1 <= u0 or v1 <= v0:
+                continue
+            idx = (np.arange(v0, v1)[:, None] * cam.width + np.arange(u0, u1)).ravel()  # only the pixels that can see it
+            t_in, t_out, ax = np.full(n, np.inf), np.zeros(n), np.zeros(n, dtype=np.int64)
+            t_in[idx], t_out[idx], ax[idx] = _slab(o, d[idx], box.lo, box.hi)
             hit = (t_in > 0) & (t_in < t_out) & (t_in < t)
             t[hit] = t_in[hit]
             nrm = np.zeros((hit.sum(), 3))

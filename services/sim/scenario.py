@@ -245,10 +245,15 @@ def _yaml_on(v):
     return {("on" if k is True else k): x for k, x in v.items()} if isinstance(v, dict) else v
 
 
-class Sit(Model):
+class OnFurniture(Model):
+    """Sit or lie down on a piece of furniture, then stay for ``duration`` seconds."""
+
     _on = model_validator(mode="before")(classmethod(lambda cls, v: _yaml_on(v)))
     on: str = Field(description="Furniture id (sofa, chair, bed, ...).")
-    duration: float = Field(0.0, ge=0.0, description="Time seated after sitting down.")
+    duration: float = Field(0.0, ge=0.0, description="Time seated / lying after the transition.")
+
+
+class Sit(OnFurniture):
     transition_s: float = Field(1.2, gt=0.2, le=5.0)
 
 
@@ -263,10 +268,7 @@ class Crouch(Model):
     up_s: float = Field(0.8, gt=0.2, le=5.0)
 
 
-class LieDown(Model):
-    _on = model_validator(mode="before")(classmethod(lambda cls, v: _yaml_on(v)))
-    on: str = Field(description="Furniture id (bed, sofa).")
-    duration: float = Field(0.0, ge=0.0, description="Time lying after lying down.")
+class LieDown(OnFurniture):
     transition_s: float = Field(2.5, gt=0.5, le=10.0)
 
 

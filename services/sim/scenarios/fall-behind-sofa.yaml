@@ -16,9 +16,9 @@ people:
     trousers: black
     start: {at: [5.2, 3.2], heading: 180}
     actions:
-      - walk: {to: [3.0, 2.95], speed: 0.9}
-      - turn: {heading: 180}
-      - stand: 1
+      - walk: {to: [4.0, 2.8], speed: 0.9}
+      - turn: {heading: 90}
+      - wait: {until: 6.0}
       - fall: {direction: left, duration: 1.0}
       - lie: 78
 expect: {fall_alarm: true, people: 1, notes: "hidden from cam1/cam2 behind the sofa back; cam3/cam4 see the body"}

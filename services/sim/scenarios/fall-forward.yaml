@@ -1,4 +1,4 @@
-description: A person walks into the room centre, stands, falls forward at t~6 s and stays on the floor for 75 s (fall alarm).
+description: A person walks into the room centre, stands, falls forward at t = 6 s and stays on the floor for 75 s (fall alarm).
 duration_s: 85
 fps: 15
 room:
@@ -8,7 +8,7 @@ room:
   furniture:
     - {id: sofa, kind: sofa, min: [0.4, 3.05, 0], max: [2.4, 3.95, 0.45], back: north, colour: [120, 60, 50]}
     - {id: table, kind: table, min: [2.6, 0.5, 0], max: [3.8, 1.3, 0.74]}
-    - {id: wardrobe, kind: wardrobe, min: [5.4, 1.4, 0], max: [5.95, 2.6, 2.0]}
+    - {id: wardrobe, kind: wardrobe, min: [0.05, 1.3, 0], max: [0.6, 2.4, 2.0]}
   doors:
     - {id: hall, wall: south, at: 5.0}
 people:
@@ -21,7 +21,7 @@ people:
     actions:
       - walk: {to: [2.0, 2.0], speed: 0.9}
       - turn: {heading: 0}
-      - stand: 1.5
+      - wait: {until: 6.0}
       - fall: {direction: forward, duration: 0.9}
       - lie: 80
 expect: {fall_alarm: true, people: 1}

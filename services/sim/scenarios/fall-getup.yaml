@@ -8,7 +8,7 @@ room:
   furniture:
     - {id: sofa, kind: sofa, min: [0.4, 3.05, 0], max: [2.4, 3.95, 0.45], back: north, colour: [120, 60, 50]}
     - {id: table, kind: table, min: [2.6, 0.5, 0], max: [3.8, 1.3, 0.74]}
-    - {id: wardrobe, kind: wardrobe, min: [5.4, 1.4, 0], max: [5.95, 2.6, 2.0]}
+    - {id: wardrobe, kind: wardrobe, min: [0.05, 1.3, 0], max: [0.6, 2.4, 2.0]}
   doors:
     - {id: hall, wall: south, at: 5.0}
 people:
@@ -18,8 +18,8 @@ people:
     trousers: navy
     start: {at: [4.5, 2.0], heading: 180}
     actions:
-      - walk: {to: [2.2, 2.0], speed: 0.9}
-      - stand: 1
+      - walk: {to: [3.0, 2.0], speed: 0.9}
+      - wait: {until: 6.0}
       - fall: {direction: forward, duration: 0.8}
       - lie: 20
       - get_up: 3.5

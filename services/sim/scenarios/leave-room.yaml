@@ -1,4 +1,4 @@
-description: A person walks across the room and leaves through the door at ~9 s; the room stays empty afterwards.
+description: A person walks across the room and leaves through the door at ~8 s; the room stays empty afterwards.
 duration_s: 20
 fps: 15
 room:
@@ -8,7 +8,7 @@ room:
   furniture:
     - {id: sofa, kind: sofa, min: [0.4, 3.05, 0], max: [2.4, 3.95, 0.45], back: north, colour: [120, 60, 50]}
     - {id: table, kind: table, min: [2.6, 0.5, 0], max: [3.8, 1.3, 0.74]}
-    - {id: wardrobe, kind: wardrobe, min: [5.4, 1.4, 0], max: [5.95, 2.6, 2.0]}
+    - {id: wardrobe, kind: wardrobe, min: [0.05, 1.3, 0], max: [0.6, 2.4, 2.0]}
   doors:
     - {id: hall, wall: south, at: 5.0}
 people:

@@ -28,7 +28,7 @@ people:
     start: {at: [1.2, 1.6], heading: 0}
     actions:
       - walk: {to: [3.6, 1.4], speed: 0.6}
-      - stand: 2
+      - wait: {until: 8.0}
       - fall: {direction: backward, duration: 1.0}
       - lie: 75
 expect: {fall_alarm: true, people: 1}
