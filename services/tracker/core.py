@@ -59,6 +59,7 @@ class TrackerCore:
         self._hold = False
         self._t_prev: float | None = None
         self._last_scores: tuple[Scores, int] | None = None
+        self._dt_step = 0.0
 
     # ------------------------------------------------------------------ step
     def step(self, t: float, frames: dict[str, MaskFrame | None]) -> TrackerOutput:
@@ -83,6 +84,7 @@ class TrackerCore:
             l, b = self._iterate(t)
             lost += l
             born += b
+        self._dt_step = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
         self._per_step(t)
         return TrackerOutput(t, self.iteration, self.tracks(), lost, self.colour_models(), born)
@@ -142,9 +144,37 @@ class TrackerCore:
         pts = races.pop[:R].reshape(-1, 3)
         # ROIs and cells are read by capture in the real (distorted) image
         uv = np.stack([np.rint(self.rig.project_image(c, pts)) for c in range(C)]).astype(np.int64).reshape(C, R, M, 2)
+        tops = self._probe_tops()
         for r, info in enumerate(races.info[:R]):
+            a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
+            info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
+
+    def _probe_tops(self) -> np.ndarray:
+        """Height of the top of each race's person, probed along a vertical column at its x-y.
+
+        The column is evaluated with the race's own fitness (motion + its colour); the top is
+        where support ends, going up from the race's mean height.  The paper's race position
+        (the middle of the visual hull) sits well below the torso of an upright person, and the
+        top tells upright from lying.
+        """
+        races = self.races
+        R = len(races)
+        step = 0.05
+        z = np.arange(0.0, self.hi[2] + 1e-9, step)
+        K = len(z)
+        pts = np.empty((R, K, 3))
+        pts[:, :, :2] = races.position[:, None, :2]
+        pts[:, :, 2] = z[None]
+        s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(races.ids, K))
+        fit = self.fitness.race_fitness(s, slice(None)).reshape(R, K)
+        best = fit.max(axis=1, keepdims=True)
+        ok = fit >= self.floor + 0.5 * (best - self.floor)
+        start = np.clip(np.rint(races.position[:, 2] / step).astype(int), 0, K - 1)
+        above = np.arange(K)[None] >= start[:, None]
+        end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
+        return np.maximum(end - 1, start) * step + step / 2
 
     def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray) -> None:
         p = self.p
@@ -209,8 +239,15 @@ class TrackerCore:
         return [info.id]
 
     # --------------------------------------------------------------- output
+    def published_z(self, r: RaceInfo, z_mean: float) -> float:
+        """Height of the published point (see TrackerParams.position_model)."""
+        if self.p.position_model == "mean" or r.top is None:
+            return z_mean
+        return max(r.top - self.p.head_to_torso_m, self.p.torso_fraction * r.top)
+
     def _track(self, r: RaceInfo, t: float, position: np.ndarray, velocity: np.ndarray, best: float) -> Track:
         x, y, z = position
+        z = self.published_z(r, z)
         vx, vy, vz = velocity
         return Track(r.id, float(x), float(y), float(z), float(vx), float(vy), float(vz), best,
                      hsv.display_colour(r.colour.boxes) if r.colour else "#808080", float(t - r.born), list(r.cameras))

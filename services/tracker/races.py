@@ -24,6 +24,7 @@ class RaceInfo:
     confirmed: bool = False
     good_since: float | None = None
     cameras: list[str] = field(default_factory=list)
+    top: float | None = None  # smoothed height of the top of the person (m)
 
 
 class Races:

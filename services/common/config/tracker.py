@@ -1,6 +1,8 @@
 """Tracker parameters (paper section III); defaults are the paper's values where it gives them."""
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from .base import Model
@@ -11,7 +13,7 @@ class TrackerParams(Model):
     race_size: int = Field(50, ge=5, description="Individuals per tracking race.")
     abduction_fraction: float = Field(0.5, ge=0.0, le=1.0, description="Share of explorers placed by abduction along motion rays (rest: uniform random mutation).")
     elite_fraction: float = Field(0.3, ge=0.0, le=1.0, description="Share of a race kept by elitism each iteration; the rest is thermal noise around them.")
-    thermal_sigma_m: tuple[float, float, float] = Field((0.08, 0.08, 0.06), description="Gaussian thermal noise (x, y, z) in metres.")
+    thermal_sigma_m: tuple[float, float, float] = Field((0.08, 0.08, 0.15), description="Gaussian thermal noise (x, y, z) in metres.")
     birth_threshold: float = Field(0.8, ge=0.0, le=1.0, description="Explorer motion fitness needed to found a race.")
     death_threshold: float = Field(0.15, ge=0.0, le=1.0, description="Best fitness of a race below this counts towards its death.")
     death_after_s: float = Field(1.5, gt=0.0, description="A race whose best fitness stays under the death threshold this long dies.")
@@ -27,4 +29,9 @@ class TrackerParams(Model):
     merge_after_s: float = Field(1.0, ge=0.0, description="Races closer than merge_radius_m for this long merge (people crossing stay apart).")
     max_races: int = Field(8, ge=1, description="At most this many tracking races in a room.")
     iterations_per_frame: int = Field(1, ge=1, description="Iterations of the evolutive algorithm per set of masks.")
+    position_model: Literal["torso", "mean"] = Field(
+        "torso", description="Height of the published point: 'mean' is the paper's fitness-weighted mean (the middle of the visual hull); 'torso' estimates the torso centre from the top of the race (see docs/TRACKER.md).")
+    head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person...")
+    torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
+    top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height.")
     seed: int | None = Field(None, description="Random seed (None: from the OS).")
