@@ -1,6 +1,8 @@
 """Capture parameters: background model, motion threshold, colour statistics, watchdog."""
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from .base import Model
@@ -17,3 +19,20 @@ class CaptureParams(Model):
     hist_grid: tuple[int, int] = Field((8, 6), description="Cells (columns, rows) of the coarse HSV histograms for colour learning.")
     stall_timeout_s: float = Field(5.0, gt=0.0, description="No frame for this long: the source is stalled and is reopened.")
     reconnect_backoff_s: tuple[float, float] = Field((0.5, 30.0), description="Reconnect backoff: first and largest delay in seconds.")
+    # ---- additions of the capture service (issue 4); defaults keep the paper's behaviour
+    lighting_gain_change: float = Field(
+        0.3, gt=0.0, le=1.0, description="A jump of the mean brightness by more than this share (lights on/off, auto exposure) is a lighting change too."
+    )
+    protect_tracked: bool = Field(
+        False, description="Keep the pixels of tracked races (their colour masks inside their ROI) out of background updates, so a person who sits still is not absorbed (the paper absorbs them)."
+    )
+    colour_scope: Literal["roi", "frame"] = Field(
+        "roi", description="roi: a race's colour mask only inside its ROI for this camera, widened by roi_margin (no ROI: no mask); frame: over the whole frame."
+    )
+    roi_margin: float = Field(0.25, ge=0.0, le=2.0, description="Widen each race's ROI by this share of its size on every side.")
+    max_races: int = Field(6, ge=0, le=16, description="At most this many colour masks per frame (a privacy bound: bits per pixel).")
+    hist_min_px: int = Field(8, ge=1, description="A cell's histogram is sent only when it holds at least this many motion pixels.")
+    bootstrap_s: float = Field(
+        4.0, ge=0.0, description="At start and after a lighting change, the background is the per-pixel median of frames over this many seconds (0: the first frame, as in the paper)."
+    )
+    open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")

@@ -75,6 +75,7 @@ class CameraConfig(Model):
     loop: bool = Field(False, description="File sources: start again at the end.")
     realtime: bool = Field(True, description="File and sim sources: pace frames at fps (False: as fast as possible).")
     calibration: Calibration
+    capture: CaptureParams = Field(default_factory=CaptureParams, description="Motion, colour and watchdog parameters of this camera's capture service.")
 
     @field_validator("resolution")
     @classmethod

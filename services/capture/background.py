@@ -1,0 +1,188 @@
+"""Motion detection: the paper's background model (eq. 3) and consecutive-frame differencing.
+
+    backgrd(t) = alpha * backgrd(t - beta) + (1 - alpha) * frame(t)          (paper, eq. 3)
+
+The background is blended with the current frame once every ``beta`` seconds (alpha = 0.2,
+beta = 4 min in the paper); between updates it stays fixed.  A pixel is motion when its
+value differs by more than ``diff_threshold`` on any colour channel (the largest of the B, G, R
+differences; grey cameras: the grey level) from the background *or* from the previous frame.
+Any channel rather than the grey level: a red shirt in front of a brown sofa has the sofa's
+grey level but not its colour.
+The union is cleaned of noise: a 3x3 opening drops isolated pixels and one-pixel lines, a 3x3
+closing fills pinholes, and blobs under ``min_blob_px`` pixels go.
+
+Two refinements of the paper, both measured in tests/capture/test_background.py:
+- what moves at the instant of an update (every motion blob with frame-difference pixels)
+  keeps its old background, so a person walking past at that moment is not stamped into it as
+  a ghost; a person who sits still has no frame difference and *is* absorbed, as in the paper;
+- ``protect`` (the pixels of tracked races, from capture's colour masks) keeps chosen pixels out
+  of the update, so a person who sits still is not absorbed and leaves no ghost when they go.
+  Off unless the caller passes it (``CaptureParams.protect_tracked``).
+
+Start-up: a background taken from the first frame would hold whoever is in view and show
+their ghost until the first update, ``beta`` later.  So for the first ``bootstrap_s`` seconds
+(and again after a lighting change) the model keeps ``BOOTSTRAP_SAMPLES`` evenly spaced frames
+and then takes their per-pixel median as the background: someone who moves is in fewer than
+half of them and drops out; someone who stays still the whole time is absorbed, as in the paper.
+
+Lighting: when more than ``lighting_change_fraction`` of the pixels differ from the background,
+or the mean brightness jumps by more than ``lighting_gain_change`` (lights on/off, auto
+exposure), the frame is a lighting change: the background and the previous frame are re-learnt
+from it at once and its motion mask is empty.  Motion is back to normal on the next frame.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from services.common.config.capture import CaptureParams
+
+_KERNEL = np.ones((3, 3), np.uint8)
+BOOTSTRAP_SAMPLES = 9
+
+
+@dataclass
+class Motion:
+    mask: np.ndarray  # (H, W) bool
+    lighting_change: bool = False
+    updated: bool = False  # the background was blended with this frame
+
+
+class MotionDetector(ABC):
+    """Frames in, motion masks out."""
+
+    @abstractmethod
+    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None) -> Motion:
+        """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
+        out of background updates.
+
+        Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
+        """
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget the background (the next frame starts a new one)."""
+
+
+class PaperBackground(MotionDetector):
+    def __init__(self, params: CaptureParams):
+        self.p = params
+        self.background: np.ndarray | None = None  # uint8, like the frames
+        self.previous: np.ndarray | None = None
+        self.last_update = 0.0
+        self._samples: list[np.ndarray] | None = None
+        self._next_sample = 0.0
+        self.updates = 0
+        self.lighting_changes = 0
+
+    def reset(self) -> None:
+        self.background = self.previous = None
+
+    def _relearn(self, image: np.ndarray, t: float) -> None:
+        self.background = image.copy()
+        self.previous = image.copy()
+        self.last_update = t
+        self._samples = [image.copy()] if self.p.bootstrap_s > 0 else None
+        self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
+
+    def _bootstrap(self, image: np.ndarray, t: float, mask: np.ndarray, frame_moving: np.ndarray) -> None:
+        """Collect samples; at the end the background is their per-pixel median (no one in it).
+
+        Meanwhile each sample replaces the background wherever nothing moves right now, so the
+        ghost of someone who was in the first frame lasts one sample period, not the whole bootstrap.
+        """
+        if t < self._next_sample:
+            return
+        self._samples.append(image.copy())
+        new = image.copy()
+        self._keep_moving(new, self.background, mask, frame_moving)
+        self.background = new
+        self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
+        if len(self._samples) >= BOOTSTRAP_SAMPLES:
+            stack = np.stack(self._samples)
+            self.background = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
+            self._samples = None
+            self.last_update = t
+
+    def _moving(self, image: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 0/1: pixels whose largest channel difference exceeds the threshold."""
+        d = cv2.absdiff(image, reference)
+        if d.ndim == 3:
+            b, g, r = cv2.split(d)
+            d = cv2.max(cv2.max(b, g), r)
+        return cv2.threshold(d, self.p.diff_threshold, 1, cv2.THRESH_BINARY)[1]
+
+    def _is_lighting_change(self, image: np.ndarray, bg_moving: np.ndarray) -> bool:
+        if cv2.countNonZero(bg_moving) > self.p.lighting_change_fraction * bg_moving.size:
+            return True
+        now, before = sum(cv2.mean(image)[:3]), sum(cv2.mean(self.background)[:3])  # sums over channels
+        return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
+
+    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None) -> Motion:
+        if self.background is None or self.background.shape != image.shape:
+            self._relearn(image, t)
+            return Motion(np.zeros(image.shape[:2], bool))
+        bg_moving = self._moving(image, self.background)
+        if self._is_lighting_change(image, bg_moving):
+            self.lighting_changes += 1
+            self._relearn(image, t)
+            return Motion(np.zeros(image.shape[:2], bool), lighting_change=True)
+        frame_moving = self._moving(image, self.previous)
+        mask = cv2.bitwise_or(bg_moving, frame_moving)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _KERNEL)
+        if self.p.min_blob_px > 9:  # the opening already removed anything smaller than 3x3
+            mask = _drop_small_blobs(mask, self.p.min_blob_px)
+        updated = False
+        if self._samples is not None:
+            self._bootstrap(image, t, mask, frame_moving)
+        elif t - self.last_update >= self.p.beta_s:
+            self._update(image, t, mask, frame_moving, protect)
+            updated = True
+        self.previous = image
+        return Motion(mask.view(bool), updated=updated)
+
+    def _update(self, image: np.ndarray, t: float, mask: np.ndarray, frame_moving: np.ndarray, protect: np.ndarray | None) -> None:
+        """Eq. 3, except where things move right now (and where the caller protects)."""
+        new = cv2.addWeighted(self.background, self.p.alpha, image, 1.0 - self.p.alpha, 0.0)
+        self._keep_moving(new, self.background, mask, frame_moving, protect)
+        self.background = new
+        self.last_update = t
+        self.updates += 1
+
+
+    @staticmethod
+    def _keep_moving(target: np.ndarray, old: np.ndarray, mask: np.ndarray, frame_moving: np.ndarray,
+                     protect: np.ndarray | None = None) -> None:
+        """Put ``old`` back into ``target`` over everything that moves right now, or that the caller protects.
+
+        "Moves" is every blob of the motion mask that has frame-difference pixels, whole: a
+        walking person's uniform shirt differs from the previous frame only at its edges, and
+        stamping its inside into the background would leave a ghost.  A blob without any frame
+        difference (someone still, or the ghost of someone gone) is not kept.
+        """
+        keep = cv2.dilate(frame_moving, _KERNEL, iterations=2)  # 0/1
+        n, labels = cv2.connectedComponents(mask, connectivity=8)
+        if n > 1:
+            hit = np.bincount(labels[frame_moving.view(bool)], minlength=n) > 0
+            hit[0] = False
+            keep |= hit[labels].view(np.uint8)
+        if protect is not None:
+            keep |= np.asarray(protect, dtype=bool).view(np.uint8)
+        where = keep.view(bool)
+        np.copyto(target, old, where=where[:, :, None] if target.ndim == 3 else where)
+
+
+def _drop_small_blobs(mask: np.ndarray, min_px: int) -> np.ndarray:
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < min_px)
+    small = small[small > 0]
+    if small.size == 0:
+        return mask
+    lut = np.ones(n, np.uint8)
+    lut[0] = 0
+    lut[small] = 0
+    return lut[labels]

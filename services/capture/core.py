@@ -1,0 +1,161 @@
+"""The capture core: one camera frame in, a :class:`MaskFrame` out.  Pure: no I/O, clock passed in.
+
+    frame (any size, BGR or grey) -> resize to the processing resolution -> grey
+        -> motion (background eq. 3 + frame difference, noise clean-up, lighting changes)
+        -> HSV -> cell histograms of the motion pixels (colour learning)
+        -> per race: binary colour mask (its HSV boxes, inside its ROI) + ROI histogram
+
+The frame itself never leaves this object, and no reference to it is kept beyond the grey
+previous frame and background the motion model needs (both stay in this process).
+
+Greyscale and IR cameras (``colour=False``, or a colour camera that switched to its IR night
+mode and sends B = G = R): motion only.  No cell histograms and no colour masks, the frame is
+flagged ``greyscale`` and the tracker falls back to motion fitness for that camera.  An
+intensity-only model would match most of a dark room at night and carry little identity, so
+none is made.
+"""
+from __future__ import annotations
+
+import logging
+
+import cv2
+import numpy as np
+
+from services.common.colour import apply_boxes, cell_histograms, check_boxes, hsv_hist, to_hsv
+from services.common.config.capture import CaptureParams
+from services.common.schema import HIST_LEN, ColourModel, MaskFrame
+
+from .background import MotionDetector, PaperBackground
+
+log = logging.getLogger(__name__)
+
+GREY_SPREAD = 3.0  # mean |B-G| + |G-R| below this (0..510): the camera delivers grey frames
+
+
+class FrameError(ValueError):
+    """A frame the core cannot read (wrong type, shape or size)."""
+
+
+class CaptureCore:
+    def __init__(self, params: CaptureParams, camera_id: str, resolution: tuple[int, int] = (320, 240),
+                 fps: float = 15.0, colour: bool = True, detector: MotionDetector | None = None):
+        width, height = int(resolution[0]), int(resolution[1])
+        if not (16 <= width <= 4096 and 16 <= height <= 4096):
+            raise ValueError(f"camera {camera_id}: processing resolution {width}x{height} is outside 16..4096")
+        if fps <= 0:
+            raise ValueError(f"camera {camera_id}: fps must be positive, got {fps}")
+        self.params = params
+        self.camera = camera_id
+        self.resolution = (width, height)
+        self.fps = float(fps)
+        self.colour = colour
+        self.motion = detector or PaperBackground(params)
+        self.source_size: tuple[int, int] | None = None
+        self.rejected_models: dict[int, str] = {}  # race -> why its model was not applied (last frame)
+        self._protect: np.ndarray | None = None  # tracked-race pixels of the last frame
+
+    # ----------------------------------------------------------------- input
+    def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """-> (BGR at the processing resolution or None for grey input, grey)."""
+        if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8:
+            raise FrameError(f"camera {self.camera}: expected a uint8 image, got {type(frame).__name__} "
+                             f"{getattr(frame, 'dtype', '')}")
+        if frame.ndim == 3 and frame.shape[2] == 1:
+            frame = frame[:, :, 0]
+        if frame.ndim not in (2, 3) or (frame.ndim == 3 and frame.shape[2] not in (3, 4)) or min(frame.shape[:2]) < 2:
+            raise FrameError(f"camera {self.camera}: expected an (H, W), (H, W, 3) or (H, W, 4) image, got shape {frame.shape}")
+        h, w = frame.shape[:2]
+        self.source_size = (w, h)
+        if (w, h) != self.resolution:
+            interp = cv2.INTER_AREA if w > self.resolution[0] else cv2.INTER_LINEAR
+            frame = cv2.resize(frame, self.resolution, interpolation=interp)
+        if frame.ndim == 2:
+            return None, frame
+        if frame.shape[2] == 4:
+            frame = cv2.cvtColor(frame, cv2.COLOR_BGRA2BGR)
+        return frame, cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+
+    @property
+    def aspect_mismatch(self) -> bool:
+        """The source's aspect ratio differs from the processing resolution's (calibration would not fit)."""
+        if self.source_size is None:
+            return False
+        sw, sh = self.source_size
+        w, h = self.resolution
+        return abs(sw * h - sh * w) > 0.02 * sw * h
+
+    @staticmethod
+    def _is_grey(bgr: np.ndarray) -> bool:
+        sample = bgr[::8, ::8].astype(np.int16)
+        spread = np.abs(sample[..., 0] - sample[..., 1]).mean() + np.abs(sample[..., 1] - sample[..., 2]).mean()
+        return bool(spread < GREY_SPREAD)
+
+    # --------------------------------------------------------------- process
+    def update(self, frame_bgr: np.ndarray, t: float) -> None:
+        """Run the background model only (nobody subscribes to the masks: skip the rest)."""
+        bgr, grey = self._prepare(frame_bgr)
+        self.motion.apply(grey if bgr is None else bgr, t, None)
+
+    def process(self, frame_bgr: np.ndarray, t: float, seq: int, models: list[ColourModel] | None = None) -> MaskFrame:
+        bgr, grey = self._prepare(frame_bgr)
+        greyscale = bgr is None or not self.colour or self._is_grey(bgr)
+        motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None)
+        cols, rows = self.params.hist_grid
+        out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
+                        greyscale=greyscale, lighting_change=motion.lighting_change)
+        self._protect = None
+        if greyscale:
+            return out
+        hsv = to_hsv(bgr)
+        if motion.mask.any():
+            hist = cell_histograms(hsv, motion.mask, (cols, rows))
+            few = hist[:, :, :16].sum(axis=2) < self.params.hist_min_px  # hue marginal = motion px of the cell
+            hist[few] = 0
+            out.cell_hist = hist
+        if models:
+            self._apply_models(hsv, models, out)
+        return out
+
+    # --------------------------------------------------------- colour models
+    def roi(self, model: ColourModel) -> tuple[int, int, int, int] | None:
+        """The model's ROI for this camera, widened by ``roi_margin`` and clipped to the frame."""
+        r = model.roi.get(self.camera)
+        if r is None:
+            return None
+        x0, y0, x1, y1 = (int(v) for v in r)
+        if x1 <= x0 or y1 <= y0:
+            return None
+        mx, my = int((x1 - x0) * self.params.roi_margin), int((y1 - y0) * self.params.roi_margin)
+        w, h = self.resolution
+        x0, y0, x1, y1 = max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my)
+        return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+
+    def _apply_models(self, hsv: np.ndarray, models: list[ColourModel], out: MaskFrame) -> None:
+        self.rejected_models = {}
+        protect = np.zeros(hsv.shape[:2], bool) if self.params.protect_tracked else None
+        applied = 0
+        for model in models:
+            why = check_boxes(model.boxes)
+            if why is None and applied >= self.params.max_races:
+                why = f"more than max_races={self.params.max_races} races"
+            roi = self.roi(model)
+            if why is None and roi is None and self.params.colour_scope == "roi":
+                why = f"no ROI for camera {self.camera}"
+            if why is not None:
+                self.rejected_models[model.race] = why
+                continue
+            applied += 1
+            if self.params.colour_scope == "roi":
+                x0, y0, x1, y1 = roi  # type: ignore[misc]
+                mask = np.zeros(hsv.shape[:2], bool)
+                mask[y0:y1, x0:x1] = apply_boxes(hsv[y0:y1, x0:x1], model.boxes)
+            else:
+                mask = apply_boxes(hsv, model.boxes)
+            out.colour[model.race] = mask
+            if roi is not None:
+                x0, y0, x1, y1 = roi
+                out.race_hist[model.race] = hsv_hist(hsv[y0:y1, x0:x1].reshape(-1, 3))
+                if protect is not None:
+                    protect[y0:y1, x0:x1] |= mask[y0:y1, x0:x1]
+        if protect is not None and protect.any():
+            self._protect = cv2.dilate(protect.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)

@@ -1,0 +1,99 @@
+"""services/capture/background.py on synthetic frames: motion, lighting changes, absorption, ghosts."""
+import numpy as np
+import pytest
+
+from capture.scenes import Person, Room, iou
+from services.capture.background import PaperBackground
+from services.common.config.capture import CaptureParams
+
+FPS = 15.0
+
+
+def run(det, room, people_at, frames, t0=0.0, gain_at=lambda i: 1.0):
+    """Feed frames i in ``frames``; yields (i, motion, labels)."""
+    for i in frames:
+        img, labels = room.render(people_at(i), gain=gain_at(i))
+        yield i, det.apply(img, t0 + i / FPS), labels
+
+
+def empty(i):
+    return []
+
+
+def test_empty_room_with_sensor_noise_has_no_motion():
+    room, det = Room(noise=3.0), PaperBackground(CaptureParams())
+    masks = [m.mask.mean() for _, m, _ in run(det, room, empty, range(120))]
+    assert max(masks) < 0.001
+
+
+def test_walking_person_is_covered_and_almost_nothing_else_is():
+    room, det = Room(), PaperBackground(CaptureParams())
+    walker = lambda i: [Person(x=20 + 2.0 * i, y=215)] if i >= 70 else []  # noqa: E731
+    scores = []
+    for i, m, labels in run(det, room, walker, range(135)):
+        if i >= 72:
+            person = labels > 0
+            scores.append(iou(m.mask, person))
+            far = ~np.pad(person, 6)[6:-6, 6:-6]  # further than the frame difference trail
+            far = far & ~np.roll(person, 6, axis=1) & ~np.roll(person, -6, axis=1)
+            assert (m.mask & far).sum() < 0.002 * m.mask.size
+    assert np.mean(scores) >= 0.8 and min(scores) >= 0.7
+
+
+def test_person_in_view_at_start_leaves_no_ghost_once_the_background_is_bootstrapped():
+    room, det = Room(), PaperBackground(CaptureParams(bootstrap_s=2.0))
+    walker = lambda i: [Person(x=40 + 3 * i, y=215)]  # noqa: E731
+    ghost_area = Room().render([Person(x=40, y=215)])[1] > 0
+    late = [(m.mask & ghost_area).mean() for i, m, _ in run(det, room, walker, range(60)) if i > 2.5 * FPS]
+    assert late and max(late) < 0.01
+
+
+@pytest.mark.parametrize("low, ramp_frames", [(0.25, 1), (0.5, 1), (0.3, 8), (1.8, 1)])
+def test_lighting_step_is_recovered_within_two_seconds(low, ramp_frames):
+    room, det = Room(), PaperBackground(CaptureParams())
+    gain = lambda i: 1.0 if i < 90 else (1.0 + (low - 1.0) * min(1.0, (i - 89) / ramp_frames))  # noqa: E731
+    walker = lambda i: [Person(x=20 + 2.0 * i, y=215)] if 60 <= i else []  # noqa: E731
+    changed = []
+    for i, m, labels in run(det, room, walker, range(160), gain_at=gain):
+        if i >= 90:
+            changed.append(m.mask.mean())
+            if m.lighting_change:
+                assert not m.mask.any()
+    # no more than about a quarter of the frame is ever motion, and after 2 s it is person-sized again
+    assert max(changed) < 0.25
+    assert max(changed[int(2 * FPS):]) < 0.05
+    assert det.lighting_changes >= 1
+
+
+def test_still_person_is_absorbed_at_the_next_update_as_in_the_paper():
+    room, det = Room(), PaperBackground(CaptureParams(beta_s=10.0, bootstrap_s=0.0))
+    sitter = lambda i: [Person(x=60, y=215)] if i >= 15 else []  # noqa: E731
+    cover = {i: (m.mask & (labels > 0)).sum() / max(1, (labels > 0).sum()) for i, m, labels in run(det, room, sitter, range(320))}
+    assert cover[100] > 0.9  # before the update at t = 10 s: still seen (differs from the background)
+    assert cover[199] < 0.15  # after it: mostly background; alpha = 0.2 keeps a fifth of the strongest contrasts
+    assert cover[319] < 0.01  # after the second update (t = 20 s): gone
+
+
+def test_protected_pixels_are_not_absorbed_and_leave_no_ghost():
+    room = Room()
+    det = PaperBackground(CaptureParams(beta_s=10.0, bootstrap_s=0.0))
+    person_px = room.render([Person(x=60, y=215)])[1] > 0
+    sitter = lambda i: [Person(x=60, y=215)] if 15 <= i < 200 else []  # noqa: E731
+    cover, ghost = [], []
+    for i in range(260):
+        img, labels = room.render(sitter(i))
+        m = det.apply(img, i / FPS, protect=person_px)
+        if 160 <= i < 200:
+            cover.append((m.mask & person_px).mean() / person_px.mean())
+        if i >= 205:
+            ghost.append(m.mask.mean())
+    assert min(cover) > 0.9  # still motion after the update: protected
+    assert max(ghost) < 0.001  # and nothing left behind when they go
+
+
+def test_person_walking_past_at_update_time_is_not_stamped_into_the_background():
+    room = Room()
+    det = PaperBackground(CaptureParams(beta_s=5.0, bootstrap_s=0.0))
+    walker = lambda i: [Person(x=40 + 4 * (i - 60), y=215)] if 60 <= i < 110 else []  # noqa: E731
+    later = [m.mask.mean() for i, m, _ in run(det, room, walker, range(160)) if i >= 115]
+    assert det.updates >= 1 and max(later) < 0.003
