@@ -187,7 +187,7 @@ class TrackerCore:
         elif t - info.colour_learned_at >= p.colour_relearn_s:
             boxes = colour.learn(colour.race_histogram(self.frames, info.id), p.colour_bin_fraction)
             info.colour_learned_at = t
-            if boxes:
+            if boxes and colour.hue_overlap(boxes, info.colour.boxes):
                 info.colour = ColourModel(info.id, boxes)
         if info.colour is not None:
             info.colour.roi = {cid: r for cid, r in zip(self.rig.ids, rois) if r is not None}
