@@ -12,6 +12,14 @@ def site_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--site", required=True, metavar="SITE.yaml", help="site configuration file")
 
 
+def service_args(parser: argparse.ArgumentParser, service: str, database: str | None = None) -> None:
+    """``--host``, ``--port`` (and ``--data-dir`` for a service with a database) of a service command."""
+    parser.add_argument("--host", default=None, help=f"HTTP bind address (default: services.{service}.host of the site)")
+    parser.add_argument("--port", type=int, default=None, help=f"HTTP port (default: services.{service}.port of the site)")
+    if database:
+        parser.add_argument("--data-dir", default=None, metavar="DIR", help=f"directory of {database} (default: storage.data_dir of the site)")
+
+
 def load_site_or_exit(path: str) -> Site:
     """Load a site file; on errors print them all (with their paths) and exit 2."""
     try:

@@ -1,0 +1,242 @@
+"""Every rule of the alarm core on synthetic track streams (15 Hz, noisy)."""
+import numpy as np
+import pytest
+
+from services.alarm.engine import AlarmEngine
+from services.alarm.lifecycle import TransitionError
+
+from .streams import CROUCHING, LYING, SITTING, STANDING, Frame, Person, fall, make_site, run, stream
+
+MID = (2.5, 1.5)  # the middle of the living room, outside every zone
+SOFA = (1.3, 3.4)  # inside the sofa rest zone
+
+
+def states(changes, alarm_id=None):
+    return [c.state for c in changes if alarm_id is None or c.alarm_id == alarm_id]
+
+
+@pytest.fixture
+def engine():
+    return AlarmEngine(make_site(dwell_s=20.0))
+
+
+def test_fall_is_suspected_then_confirmed_when_the_dwell_has_elapsed(engine):
+    changes = run(engine, stream([Person(1, MID, fall(at=3.0))], until=30.0))
+    assert states(changes) == ["suspected", "confirmed"]
+    sus, conf = changes
+    assert sus.alarm_id == conf.alarm_id and sus.kind == "fall" and sus.track_id == 1 and sus.room == "living"
+    floor_reached = 3.0 + 0.8 * (STANDING - 0.45) / (STANDING - LYING)  # where the drop crosses 0.45 m
+    assert abs(sus.started - floor_reached) < 0.3
+    assert sus.t - floor_reached < 0.5  # a fast descent: suspected at once
+    assert "fast descent" in sus.reason
+    assert abs(conf.t - (sus.started + 20.0)) < 0.1
+    assert conf.z is not None and conf.z < 0.45 and abs(conf.x - MID[0]) < 0.1
+    assert [a.alarm_id for a in engine.open_alarms()] == [sus.alarm_id]
+
+
+def test_slow_sinking_to_the_floor_is_suspected_from_the_median_height(engine):
+    knots = [(0.0, STANDING), (2.0, STANDING), (8.0, LYING)]  # 6 s to get down: no fast descent
+    changes = run(engine, stream([Person(1, MID, knots)], until=40.0))
+    assert states(changes) == ["suspected", "confirmed"]
+    assert "fast descent" not in changes[0].reason
+    crossed = 2.0 + 6.0 * (STANDING - 0.45) / (STANDING - LYING)
+    assert abs(changes[0].started - crossed) < 0.5
+    assert abs(changes[1].t - (crossed + 20.0)) < 0.6
+
+
+@pytest.mark.parametrize("z", [STANDING, SITTING, CROUCHING])
+def test_standing_sitting_and_crouching_for_minutes_raise_nothing(engine, z):
+    knots = [(0.0, STANDING), (2.0, STANDING), (3.0, z)]
+    assert run(engine, stream([Person(1, MID, knots, noise=0.05)], until=90.0)) == []
+
+
+def test_bending_down_to_pick_something_up_raises_nothing(engine):
+    knots = [(0.0, STANDING), (2.0, STANDING), (3.0, 0.5), (4.5, 0.5), (5.5, STANDING)]
+    assert run(engine, stream([Person(1, MID, knots)], until=30.0)) == []
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_noise_across_the_threshold_while_crouching_changes_nothing(engine, seed):
+    # crouching at 0.55 m with noise 0.08 m for 80 s: over a hundred single samples fall below 0.45 m
+    frames = stream([Person(1, MID, [(0.0, STANDING), (1.0, STANDING), (3.0, 0.55)], noise=0.08)], until=80.0, seed=seed)
+    assert sum(1 for f in frames for tr in f.tracks if tr.z < 0.45) > 100
+    assert run(engine, frames) == []
+
+
+def test_noisy_samples_above_the_threshold_do_not_cancel_a_lying_person(engine):
+    # lying at 0.3 m with noise 0.1 m: samples poke above 0.45 and even 0.6 m
+    frames = stream([Person(1, MID, fall(at=2.0, z_to=0.3), noise=0.1)], until=30.0, seed=5)
+    assert sum(1 for f in frames[60:] for tr in f.tracks if tr.z > 0.6) > 0
+    assert states(run(engine, frames)) == ["suspected", "confirmed"]
+
+
+def test_getting_up_before_the_dwell_cancels_the_suspected_alarm(engine):
+    changes = run(engine, stream([Person(1, MID, fall(at=2.0, up_at=10.0))], until=40.0))
+    assert states(changes) == ["suspected", "cancelled"]
+    assert changes[0].alarm_id == changes[1].alarm_id
+    assert 12.0 < changes[1].t < 15.5  # up at 12 s, + getup_s and the median's lag
+    assert engine.open_alarms() == []
+
+
+def test_getting_up_after_confirmation_resolves_the_alarm(engine):
+    changes = run(engine, stream([Person(1, MID, fall(at=2.0, up_at=30.0))], until=40.0))
+    assert states(changes) == ["suspected", "confirmed", "resolved"]
+    assert "up again" in changes[-1].reason
+
+
+def test_lying_on_the_sofa_rest_zone_raises_nothing(engine):
+    knots = [(0.0, STANDING), (2.0, STANDING), (3.0, SITTING), (6.0, SITTING), (7.0, 0.35)]
+    assert run(engine, stream([Person(1, SOFA, knots)], until=90.0)) == []
+
+
+def test_a_fall_just_outside_the_sofa_is_an_alarm(engine):
+    changes = run(engine, stream([Person(1, (1.3, 2.6), fall(at=2.0))], until=30.0))
+    assert states(changes) == ["suspected", "confirmed"]
+
+
+def test_rolling_off_the_sofa_onto_the_floor_starts_the_dwell_when_leaving_the_zone(engine):
+    moves = [(0.0, *SOFA), (20.0, *SOFA), (21.0, 1.3, 2.4)]  # lying on the sofa, then on the floor beside it
+    person = Person(1, SOFA, [(0.0, 0.35)], moves=moves)
+    changes = run(engine, stream([person], until=50.0))
+    assert states(changes) == ["suspected", "confirmed"]
+    assert 20.0 < changes[0].started < 22.0
+    assert abs(changes[1].t - changes[0].started - 20.0) < 0.1
+
+
+def test_a_track_lost_while_low_keeps_the_alarm_running_to_confirmation(engine):
+    frames = stream([Person(1, MID, fall(at=2.0), dies=6.0)], until=30.0)
+    changes = run(engine, frames)
+    assert states(changes) == ["suspected", "confirmed"]
+    assert "track lost" in changes[1].reason
+    assert abs(changes[1].t - changes[0].started - 20.0) < 0.1
+
+
+def test_a_track_lost_on_its_way_down_raises_a_suspected_alarm(engine):
+    # behind the sofa: the track dies mid-fall, before the median is low
+    frames = stream([Person(1, MID, fall(at=2.0, takes=1.0), dies=2.7)], until=30.0)
+    changes = run(engine, frames)
+    assert states(changes) == ["suspected", "confirmed"]
+    assert "lost near the floor" in changes[0].reason
+
+
+def test_a_standing_track_that_is_lost_raises_nothing(engine):
+    assert run(engine, stream([Person(1, MID, [(0.0, STANDING)], dies=5.0)], until=80.0)) == []
+
+
+def test_a_silent_track_counts_as_lost(engine):
+    frames = stream([Person(1, MID, fall(at=2.0))], until=6.0)
+    changes = run(engine, frames) + engine.tick(12.0)  # the tracker stopped reporting
+    assert states(changes) == ["suspected"]
+    assert engine.rooms["living"].watches == {}
+    assert states(engine.tick(changes[0].started + 20.0)) == ["confirmed"]
+
+
+def test_the_lost_person_reappearing_nearby_and_standing_up_cancels_the_alarm(engine):
+    people = [Person(1, MID, fall(at=2.0), dies=5.0),
+              Person(2, (MID[0] + 0.4, MID[1]), [(0.0, LYING), (9.0, LYING), (11.0, STANDING)], born=8.0)]
+    changes = run(engine, stream(people, until=40.0))
+    assert states(changes) == ["suspected", "cancelled"]
+    assert changes[-1].track_id == 2
+
+
+def test_someone_else_walking_past_a_lost_low_person_does_not_cancel_the_alarm(engine):
+    carer = Person(2, (4.0, 1.0), [(0.0, STANDING)], moves=[(0.0, 4.0, 1.0), (8.0, MID[0] + 0.3, MID[1]), (30.0, MID[0] + 0.3, MID[1])])
+    changes = run(engine, stream([Person(1, MID, fall(at=2.0), dies=5.0), carer], until=30.0))
+    assert states(changes) == ["suspected", "confirmed"]
+
+
+def test_two_people_one_falls_gives_one_alarm_on_the_right_track(engine):
+    people = [Person(7, (1.0, 1.0), [(0.0, STANDING)]),
+              Person(8, (3.5, 2.0), fall(at=4.0)),
+              Person(9, (2.0, 3.0), [(0.0, STANDING), (3.0, SITTING)])]
+    changes = run(engine, stream(people, until=35.0))
+    assert states(changes) == ["suspected", "confirmed"]
+    assert {c.track_id for c in changes} == {8}
+    assert abs(changes[1].x - 3.5) < 0.1 and abs(changes[1].y - 2.0) < 0.1
+
+
+def test_samples_out_of_order_are_dropped_and_counted(engine):
+    rng = np.random.default_rng()
+    engine.observe("living", 10.0, [Person(1, MID, [(0, STANDING)]).at(10.0, rng)], [])
+    engine.observe("living", 9.0, [Person(1, MID, [(0, LYING)], noise=0).at(9.0, rng)], [])
+    assert engine.dropped_samples == 1
+
+
+def test_an_unknown_room_is_refused_with_its_name(engine):
+    with pytest.raises(KeyError, match="no room 'attic'"):
+        engine.observe("attic", 0.0, [], [])
+
+
+# ------------------------------------------------------------ acknowledging
+def test_ack_then_getting_up_resolves(engine):
+    frames = stream([Person(1, MID, fall(at=2.0, up_at=40.0))], until=50.0)
+    changes = run(engine, frames[:400])
+    aid = changes[0].alarm_id
+    ack = engine.ack(aid, frames[400].t, "ana")
+    assert ack.state == "acknowledged" and ack.by == "ana"
+    changes += [ack] + run(engine, frames[400:])
+    assert states(changes) == ["suspected", "confirmed", "acknowledged", "resolved"]
+
+
+def test_an_acknowledged_suspected_alarm_is_not_confirmed_later(engine):
+    frames = stream([Person(1, MID, fall(at=2.0))], until=40.0)
+    changes = run(engine, frames[:60])
+    engine.ack(changes[0].alarm_id, frames[60].t, "ana")
+    assert run(engine, frames[60:]) == []
+
+
+def test_a_carer_resolving_while_the_person_still_lies_raises_no_new_alarm(engine):
+    frames = stream([Person(1, MID, fall(at=2.0, up_at=60.0)), ], until=80.0)
+    changes = run(engine, frames[:450])
+    res = engine.resolve(changes[0].alarm_id, frames[450].t, "ana")
+    assert res.state == "resolved" and engine.open_alarms() == []
+    assert run(engine, frames[450:]) == []
+
+
+def test_a_person_who_falls_again_after_getting_up_gets_a_new_alarm(engine):
+    knots = fall(at=2.0, up_at=8.0) + [(20.0, STANDING), (20.8, LYING)]
+    changes = run(engine, stream([Person(1, MID, knots)], until=50.0))
+    assert states(changes) == ["suspected", "cancelled", "suspected", "confirmed"]
+    assert changes[0].alarm_id != changes[2].alarm_id
+
+
+def test_acking_a_closed_or_unknown_alarm_is_refused(engine):
+    changes = run(engine, stream([Person(1, MID, fall(at=2.0, up_at=6.0))], until=20.0))
+    assert states(changes) == ["suspected", "cancelled"]
+    with pytest.raises(KeyError, match="no open alarm"):
+        engine.ack(changes[0].alarm_id, 21.0, "ana")
+    with pytest.raises(KeyError):
+        engine.resolve("fall-living-nope", 21.0, "ana")
+
+
+def test_acking_twice_is_a_transition_error(engine):
+    changes = run(engine, stream([Person(1, MID, fall(at=2.0))], until=5.0))
+    engine.ack(changes[0].alarm_id, 5.0, "ana")
+    with pytest.raises(TransitionError, match="is acknowledged"):
+        engine.ack(changes[0].alarm_id, 6.0, "luis")
+
+
+# --------------------------------------------------------------- restoring
+def test_restored_suspected_alarm_is_confirmed_on_time_and_relinks_to_its_track():
+    site = make_site(dwell_s=20.0)
+    frames = stream([Person(3, MID, fall(at=2.0))], until=30.0)
+    first = AlarmEngine(site)
+    sus = run(first, frames[:90])
+    assert states(sus) == ["suspected"]
+    second = AlarmEngine(site)  # a restart: state from storage only
+    second.restore([sus[0]], next_seq=1)
+    changes = run(second, frames[120:])
+    assert states(changes) == ["confirmed"] and changes[0].alarm_id == sus[0].alarm_id
+    assert abs(changes[0].t - (sus[0].started + 20.0)) < 0.1
+    assert second.rooms["living"].watches[3].fall == sus[0].alarm_id
+    new = run(second, stream([Person(4, (1.0, 1.0), fall(at=0.5))], until=3.0))
+    assert new and new[0].alarm_id != sus[0].alarm_id
+
+
+def test_a_fast_dip_that_does_not_stay_on_the_floor_is_withdrawn(engine):
+    # a quick deep bend: 0.6 m down in half a second, a moment below the threshold, then crouching
+    knots = [(0.0, STANDING), (2.0, STANDING), (2.5, 0.35), (2.8, 0.35), (3.0, 0.55)]
+    changes = run(engine, stream([Person(1, MID, knots, noise=0.0)], until=80.0))
+    assert states(changes) == ["suspected", "cancelled"]
+    assert "did not end on the floor" in changes[1].reason
+    assert changes[1].t - changes[0].t < 3.0

@@ -1,0 +1,89 @@
+"""The alarm service on a real router: bad input is counted and dropped; kill -9 loses nothing."""
+import json
+import signal
+import struct
+import time
+
+import httpx
+import numpy as np
+
+from helpers.inproc import ServerThread, wait_until
+from helpers.procs import eldercare, stop, wait_port
+from services.alarm.service import AlarmService
+from services.common import keys
+from services.common.config import load_site
+from services.common.messages import encode
+
+from .conftest import tracks_message
+from .streams import LYING, STANDING, Frame, Person, fall
+
+KEY = keys.tracks("grandma-flat", "living")
+
+
+def with_header(msg, **changes) -> bytes:
+    """Re-encode a message with header fields changed (what a newer or broken sender would send)."""
+    raw = encode(msg)
+    hlen = struct.unpack_from(">I", raw, 4)[0]
+    header = json.loads(raw[8:8 + hlen])
+    header.update({k: v for k, v in changes.items() if k != "body"})
+    header["body"].update(changes.get("body", {}))
+    head = json.dumps(header).encode()  # allow_nan: a NaN goes out as the token NaN
+    return raw[:4] + struct.pack(">I", len(head)) + head + raw[8 + hlen:]
+
+
+def test_malformed_and_unknown_version_tracks_are_counted_and_dropped_and_the_service_goes_on(write_site, peer, events, feed):
+    svc = AlarmService(load_site(write_site(dwell_s=60.0)))
+    with ServerThread(svc) as srv:
+        wait_until(lambda: srv.get("/readyz").status_code == 200)
+        good = tracks_message("living", 1, Frame(0.0, [Person(1, (2.5, 1.5), [(0, STANDING)]).at(0.0, np.random.default_rng())]), time.time())
+        nan = good.tracks[0] | {"z": float("nan")}
+        for payload in (b"not a message at all", with_header(good, v=2), with_header(good, body={"tracks": [nan]}),
+                        with_header(good, body={"tracks": [good.tracks[0] | {"id": "seven"}]})):
+            peer.publish(KEY, payload)
+        peer.publish(keys.tracks("grandma-flat", "attic"), good)
+        sub = lambda: srv.get("/status").json()["bus"]["subscriptions"][keys.all_tracks("grandma-flat")]  # noqa: E731
+        wait_until(lambda: sum(sub()["rejected"].values()) == 3)
+        wait_until(lambda: sum(srv.get("/status").json()["inputs"]["rejected"].values()) == 2)
+        rejected = sub()["rejected"]
+        assert any("schema version 2 is not supported" in r for r in rejected), rejected
+        assert srv.get("/status").json()["inputs"]["rejected"] == {"track id must be an integer": 1, "tracks: unknown room": 1}
+        assert 'eldercare_bus_rejected_total{instance="main",service="alarm"} 3.0' in srv.get("/metrics").text
+        assert sub()["handler_errors"] == 0
+        # still running: a fall right after is suspected
+        feed([Person(2, (2.5, 1.5), fall(at=0.5))], until=3.0)
+        [sus] = wait_until(lambda: events.of("suspected"))
+        assert sus.track_id == 2 and sus.room == "living"
+        assert srv.get("/livez").status_code == 200
+
+
+def test_sigkill_between_suspected_and_confirmed_confirms_on_time_exactly_once(write_site, peer, events, feed):
+    dwell = 8.0
+    site_file = write_site(dwell_s=dwell)
+    port = load_site(site_file).services.alarm.port
+    url = f"http://127.0.0.1:{port}"
+
+    def start():
+        proc = eldercare("alarm", "--site", str(site_file))
+        wait_port(port, 20)
+        wait_until(lambda: httpx.get(url + "/readyz").status_code == 200)
+        return proc
+
+    proc = start()
+    try:
+        feed([Person(5, (2.5, 1.5), fall(at=1.0, z_to=LYING))], until=dwell + 12.0)
+        [sus] = wait_until(lambda: events.of("suspected"), timeout=10)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(5)
+        killed_at = time.time()
+        assert killed_at < sus.started_ns / 1e9 + dwell - 4.0, "the kill came too late to test anything"
+        proc = start()
+        [conf] = wait_until(lambda: events.of("confirmed"), timeout=dwell + 5)
+        assert conf.alarm_id == sus.alarm_id and conf.track_id == 5
+        assert abs(conf.t_ns - (sus.started_ns + dwell * 1e9)) / 1e9 < 1.0
+        time.sleep(1.5)
+        assert len(events.of("confirmed")) == 1
+        assert len(events.of("suspected")) == 2  # raised, and republished once after the restart
+        detail = httpx.get(f"{url}/alarms/{sus.alarm_id}").json()
+        assert [h["state"] for h in detail["history"]] == ["suspected", "confirmed"]
+    finally:
+        stop(proc)
