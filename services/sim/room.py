@@ -42,7 +42,8 @@ class CameraRays:
         v, u = np.mgrid[0:cam.height, 0:cam.width]
         origin, d = cam.rays(np.column_stack([u.ravel(), v.ravel()]).astype(np.float64))
         dirs = d.reshape(cam.height, cam.width, 3)
-        return cls(origin, dirs, (dirs @ cam.R[2]).astype(np.float64))
+        # float32: half the memory traffic per frame, ample precision at room scale
+        return cls(origin, dirs.astype(np.float32), (dirs @ cam.R[2]).astype(np.float32))
 
 
 @dataclass(frozen=True)
@@ -52,21 +53,42 @@ class StaticScene:
 
 
 def image_boxes(cam: Camera, a: np.ndarray, b: np.ndarray, r: np.ndarray, margin: int = 2) -> np.ndarray:
-    """Pixel boxes (N, 4) u0, v0, u1, v1 (exclusive ends) covering each capsule; empty when outside the image."""
-    lo = np.minimum(a, b) - r[:, None]
-    hi = np.maximum(a, b) + r[:, None]
-    corners = lo[:, None] + (hi - lo)[:, None] * _CORNERS  # (N, 8, 3)
-    proj = cam.project(corners.reshape(-1, 3))
-    uv = proj.uv.reshape(-1, 8, 2)
-    front = proj.in_front.reshape(-1, 8)
-    u0 = np.floor(uv[..., 0].min(1)) - margin
-    v0 = np.floor(uv[..., 1].min(1)) - margin
-    u1 = np.ceil(uv[..., 0].max(1)) + margin + 1
-    v1 = np.ceil(uv[..., 1].max(1)) + margin + 1
-    boxes = np.stack([u0, v0, u1, v1], axis=1)
-    partly_behind = ~front.all(1) & front.any(1)
-    boxes[partly_behind] = [0, 0, cam.width, cam.height]
-    boxes[~front.any(1)] = 0
+    """Pixel boxes (N, 4) u0, v0, u1, v1 (exclusive ends) covering each capsule (or box a-b when r = 0).
+
+    Without lens distortion a capsule's image lies within the union of its end spheres' images; a
+    sphere at camera-frame position p (depth z) projects into an ellipse whose major semi-axis is
+    f r |p| / (z^2 - r^2).  With distortion (or r = 0: boxes), the projected corners of the
+    capsule's 3D bounding box are used instead.
+    """
+    n = len(a)
+    if r.any() and not (cam.dist.size and np.any(cam.dist)):
+        ends = np.vstack([a, b])
+        proj = cam.project(ends)
+        z = proj.depth
+        rr = np.concatenate([r, r])
+        dist = np.linalg.norm(ends @ cam.R.T + cam.tvec, axis=1)
+        ok = z > rr * 1.05
+        f = max(cam.K[0, 0], cam.K[1, 1])
+        rad = np.where(ok, f * rr * dist / np.maximum(z * z - rr * rr, 1e-9), 0.0) + margin
+        lo, hi = proj.uv - rad[:, None], proj.uv + rad[:, None]
+        u0 = np.minimum(lo[:n, 0], lo[n:, 0])
+        v0 = np.minimum(lo[:n, 1], lo[n:, 1])
+        u1 = np.maximum(hi[:n, 0], hi[n:, 0]) + 1
+        v1 = np.maximum(hi[:n, 1], hi[n:, 1]) + 1
+        front = (ok[:n] & ok[n:])[:, None]
+        any_front = (ok[:n] | ok[n:])[:, None]
+    else:
+        lo3 = np.minimum(a, b) - r[:, None]
+        hi3 = np.maximum(a, b) + r[:, None]
+        corners = lo3[:, None] + (hi3 - lo3)[:, None] * _CORNERS  # (N, 8, 3)
+        proj = cam.project(corners.reshape(-1, 3))
+        uv = proj.uv.reshape(-1, 8, 2)
+        ok = proj.in_front.reshape(-1, 8)
+        u0, v0 = uv[..., 0].min(1) - margin, uv[..., 1].min(1) - margin
+        u1, v1 = uv[..., 0].max(1) + margin + 1, uv[..., 1].max(1) + margin + 1
+        front, any_front = ok.all(1)[:, None], ok.any(1)[:, None]
+    boxes = np.stack([np.floor(u0), np.floor(v0), np.ceil(u1), np.ceil(v1)], axis=1)
+    boxes = np.where(front, boxes, np.where(any_front, [0, 0, cam.width, cam.height], 0))
     boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, cam.width)
     boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, cam.height)
     return boxes.astype(np.int64)
@@ -151,7 +173,7 @@ def _slab(o: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple
 
 
 def render_static(cam: Camera, rays: CameraRays, room: RoomSpec, lighting: Lighting) -> StaticScene:
-    o, d = rays.origin, rays.dirs.reshape(-1, 3)
+    o, d = rays.origin, rays.dirs.reshape(-1, 3).astype(np.float64)
     n = len(d)
     size = np.array(room.size, dtype=np.float64)
     # the room box seen from inside: the exit plane of each ray

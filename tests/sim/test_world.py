@@ -211,3 +211,19 @@ def test_jpeg_artefacts_change_the_image_but_not_its_content():
     jpeg = Simulation(scenario_from_dict(doc)).render("c", 0).image
     diff = np.abs(plain.astype(int) - jpeg.astype(int))
     assert diff.max() > 10 and diff.mean() < 6
+
+
+def test_capsule_image_boxes_never_clip_a_silhouette(monkeypatch):
+    import services.sim.raster as raster
+
+    sim = Simulation("cross-2")
+    tight = [sim.render(c, i).labels for c in sim.camera_ids for i in (0, 60, 120)]
+
+    def whole_image(cam, a, b, r, margin=2):
+        return np.tile([0, 0, cam.width, cam.height], (len(a), 1))
+
+    monkeypatch.setattr(raster, "image_boxes", whole_image)
+    full = Simulation("cross-2")
+    loose = [full.render(c, i).labels for c in full.camera_ids for i in (0, 60, 120)]
+    for x, y in zip(tight, loose):
+        assert np.array_equal(x, y)

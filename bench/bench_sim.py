@@ -1,0 +1,50 @@
+"""Simulator speed: frames per second of one camera, one core.
+
+    .venv/bin/python bench/bench_sim.py [--scenario cross-2] [--frames 300] [--camera cam1]
+
+Renders frames of one camera in a loop (images with noise; ground truth off unless --truth)
+and prints frames/s of wall time and of CPU time (the latter is robust to a busy machine).  The static room is pre-rendered before timing starts.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
+
+from services.sim.world import Simulation  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="cross-2")
+    ap.add_argument("--camera", default="cam1")
+    ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--start", type=float, default=2.0, help="first frame's time (s)")
+    ap.add_argument("--truth", action="store_true", help="also compute the ground truth of every frame (all cameras)")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    sim = Simulation(args.scenario)
+    for cid in sim.camera_ids:
+        sim.render(cid, 0)  # pre-render the static rooms
+    first = int(args.start * sim.fps)
+    frames = range(first, min(first + args.frames, sim.frame_count()))
+    start, cpu = time.perf_counter(), time.process_time()
+    for i in frames:
+        sim.render(args.camera, i)
+        if args.truth:
+            sim.truth(i)
+    took, cpu = time.perf_counter() - start, time.process_time() - cpu
+    cam = sim.camera(args.camera)
+    people = sum(p.present for p in sim._pose_cache(frames[-1]))
+    print(f"{args.scenario} {args.camera} {cam.width}x{cam.height}, {people} people in view: "
+          f"{len(frames)} frames in {took:.2f}s wall = {len(frames) / took:.0f} frames/s, "
+          f"{len(frames) / cpu:.0f} frames/s of CPU time{' (with truth)' if args.truth else ''}")
+
+
+if __name__ == "__main__":
+    main()
