@@ -44,6 +44,7 @@ class Result:
     error: str | None = None
     code: int | None = None
     retry_after: float | None = None
+    in_doubt: bool = False  # the request went out but no answer came: it may have been accepted
 
 
 def retry_after(value: str | None, now: float) -> float | None:
@@ -130,6 +131,8 @@ class Twilio:
             instance = create(client)
         except TwilioRestException as exc:
             return classify_http(exc.status, http.last_headers(), json.dumps({"code": exc.code, "message": exc.msg}), self.clock())
+        except requests.ReadTimeout:
+            return Result("retry", error=f"{what}: network error: ReadTimeout (no answer; Twilio may have accepted it)", in_doubt=True)
         except requests.RequestException as exc:
             return Result("retry", error=f"{what}: network error: {type(exc).__name__}")
         except TwilioException as exc:

@@ -41,6 +41,7 @@ CREATE TABLE IF NOT EXISTS cases (alarm_id TEXT PRIMARY KEY, data TEXT NOT NULL,
 COLUMNS = ("id", "alarm_id", "step", "contact", "channel", "purpose", "language", "text", "data", "state", "attempts",
            "next_attempt", "created", "updated", "sent_at", "provider_id", "delivery", "error", "error_code")
 FINAL = ("sent", "failed", "cancelled", "dry-run")
+IN_DOUBT = "in doubt: "  # error prefix of a row whose last attempt may have reached the provider
 
 
 @dataclass
@@ -140,8 +141,8 @@ class Outbox:
     def mark_sent(self, row_id: int, now: float, provider_id: str | None = None, state: str = "sent", delivery: str | None = None) -> None:
         self._update(row_id, now, state=state, provider_id=provider_id, sent_at=now, delivery=delivery, error=None)
 
-    def mark_retry(self, row_id: int, at: float, now: float, error: str, code: int | None = None) -> None:
-        self._update(row_id, now, state="pending", next_attempt=at, error=error, error_code=code)
+    def mark_retry(self, row_id: int, at: float, now: float, error: str, code: int | None = None, in_doubt: bool = False) -> None:
+        self._update(row_id, now, state="pending", next_attempt=at, error=(IN_DOUBT if in_doubt else "") + error, error_code=code)
 
     def mark_failed(self, row_id: int, now: float, error: str, code: int | None = None) -> None:
         self._update(row_id, now, state="failed", error=error, error_code=code)

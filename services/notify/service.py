@@ -30,10 +30,11 @@ from services.common.service import Service
 from . import api
 from .channels import AlarmApi, Console, Result, Twilio, Webhook
 from .escalation import ALARM_API, CLOSING, Escalator, Notification
-from .outbox import Outbox, Row
+from .outbox import IN_DOUBT, Outbox, Row
 from .texts import Texts
 
 log = logging.getLogger(__name__)
+logging.getLogger("twilio.http_client").setLevel(logging.WARNING)  # it logs every request's headers at INFO
 CASE_MEMORY_S = 7 * 24 * 3600.0  # cases this recent come back after a restart (late events stay ignored)
 
 
@@ -170,22 +171,27 @@ class NotifyService(Service):
             self._generation += 1
             self._work.notify_all()
 
+    def _already_sent(self, row: Row, contact) -> bool:
+        """For a row whose last attempt may have reached Twilio: ask Twilio (until it answers);
+        if it has the message or call, record it as sent and do not send it again."""
+        if row.channel not in ("sms", "call") or self.twilio.dry_run:
+            return False
+        found = self.twilio.find_sent(row, contact, row.created)
+        while found is False and not self.stopping.wait(self.cfg.retry_initial_s):
+            found = self.twilio.find_sent(row, contact, row.created)
+        if found:
+            log.warning("row %d (%s to %s) had reached Twilio as %s: not sent again", row.id, row.channel, row.contact, found)
+            self.outbox.mark_sent(row.id, self.clock(), found)
+        return bool(found)
+
     def _recover(self) -> None:
         """Rows in flight when the process died: ask Twilio whether they went out, then start sending."""
         for row in self.outbox.in_flight():
-            now = self.clock()
             contact = self.core.by_id.get(row.contact)
-            if row.channel in ("sms", "call") and contact is not None and not self.twilio.dry_run:
-                found = self.twilio.find_sent(row, contact, row.updated)
-                while found is False and not self.stopping.wait(self.cfg.retry_initial_s):
-                    found = self.twilio.find_sent(row, contact, row.updated)
-                if found:
-                    log.warning("row %d (%s to %s) was in flight at the crash and reached Twilio as %s: not sent again",
-                                row.id, row.channel, row.contact, found)
-                    self.outbox.mark_sent(row.id, now, found)
-                    continue
+            if contact is not None and self._already_sent(row, contact):
+                continue
             log.warning("row %d (%s to %s) was in flight at the crash; sending it again", row.id, row.channel, row.contact)
-            self.outbox.release(row.id, now)
+            self.outbox.release(row.id, self.clock())
         self._recovered.set()
         self._signal()
 
@@ -215,6 +221,8 @@ class NotifyService(Service):
         if stale:
             self.outbox.mark_cancelled(row.id, now)
             return
+        if (row.error or "").startswith(IN_DOUBT) and self._already_sent(row, contact):
+            return
         try:
             result = self._attempt(row, contact)
         except Exception as exc:  # a bug in a channel must not lose the row
@@ -241,7 +249,7 @@ class NotifyService(Service):
             delay = min(self.cfg.retry_max_s, self.cfg.retry_initial_s * 2 ** (row.attempts - 1))
             delay = max(delay, min(result.retry_after or 0.0, self.cfg.retry_max_s))
             log.warning("%s to %s for %s failed (%s); retry %d in %.1f s", row.channel, row.contact, row.alarm_id, result.error, row.attempts, delay)
-            self.outbox.mark_retry(row.id, now + delay, now, result.error or "", result.code)
+            self.outbox.mark_retry(row.id, now + delay, now, result.error or "", result.code, result.in_doubt)
         else:
             log.error("%s to %s for %s failed for good: %s", row.channel, row.contact, row.alarm_id, result.error)
             self.outbox.mark_failed(row.id, now, result.error or "", result.code)

@@ -76,6 +76,7 @@ class Trouble:
     delay: float | None = None  # seconds without an answer (a client timeout)
     retry_after: float | None = None
     times: int = 1
+    accept: bool = False  # with delay: the message/call is created at once, the answer comes late
 
 
 @dataclass
@@ -120,9 +121,9 @@ class FakeTwilio:
 
     # ------------------------------------------------------------ control
     def script(self, resource: str | None = None, *, status: int | None = None, delay: float | None = None,
-               retry_after: float | None = None, times: int = 1) -> None:
+               retry_after: float | None = None, times: int = 1, accept: bool = False) -> None:
         with self._lock:
-            self._trouble.append(Trouble(resource, status, delay, retry_after, times))
+            self._trouble.append(Trouble(resource, status, delay, retry_after, times, accept))
 
     def created(self, resource: str | None = None, to: str | None = None) -> list[Recorded]:
         """Requests that created a message or call (2xx)."""
@@ -236,6 +237,30 @@ class FakeTwilio:
                 "to_formatted": params["To"], "trunk_sid": None,
                 "subresource_uris": {"notifications": f"/{API}/Accounts/{self.account_sid}/Calls/{sid}/Notifications.json"}}
 
+    def _accept(self, kind: str, params: dict, pairs: list, now: float, answer):
+        """Validate a create request as Twilio does; create the message or call and answer 201."""
+        to = params.get("To")
+        if not to:
+            return answer(*error_body(21604))
+        if to in self.invalid or not (to.startswith("+") and to[1:].isdigit()):
+            return answer(*error_body(21211, to=to))
+        if kind == "Messages" and not params.get("Body") and "MediaUrl" not in params:
+            return answer(*error_body(21602))
+        if kind == "Calls" and not (params.get("Twiml") or params.get("Url")):
+            return answer(*error_body(21205))
+        resource = self._resource(kind, params, now)
+        callback = params.get("StatusCallback")
+        if kind == "Messages":
+            self.messages[resource["sid"]] = resource
+            self._jobs.put(lambda: self._message_lifecycle(resource, callback))
+        else:
+            resource["_twiml"] = params.get("Twiml", "<Response/>")
+            self.calls[resource["sid"]] = resource
+            events = [v for k, v in pairs if k == "StatusCallbackEvent"] or ["completed"]
+            self._jobs.put(lambda: self._call_lifecycle(resource, callback, events))
+        public = {k: v for k, v in resource.items() if not k.startswith("_")}
+        return answer(201, public, new_sid=resource["sid"])
+
     def _auth_ok(self, request: Request, sid: str) -> bool:
         expected = "Basic " + base64.b64encode(f"{self.account_sid}:{self.auth_token}".encode()).decode()
         return sid == self.account_sid and hmac.compare_digest(request.headers.get("Authorization", ""), expected)
@@ -257,6 +282,10 @@ class FakeTwilio:
             if not self._auth_ok(request, sid):
                 return answer(*error_body(20003))
             trouble = self._take_trouble(kind)
+            if trouble is not None and trouble.accept:
+                response = self._accept(kind, params, pairs, now, answer)  # created now, answered late
+                await asyncio.sleep(trouble.delay or 0.0)
+                return response
             if trouble is not None:
                 if trouble.delay:
                     await asyncio.sleep(trouble.delay)
@@ -268,27 +297,7 @@ class FakeTwilio:
                     return answer(status, body, headers)
                 if trouble.delay:
                     return answer(*error_body(20500))  # the client gave up long ago
-            to = params.get("To")
-            if not to:
-                return answer(*error_body(21604))
-            if to in self.invalid or not (to.startswith("+") and to[1:].isdigit()):
-                return answer(*error_body(21211, to=to))
-            if kind == "Messages" and not params.get("Body") and "MediaUrl" not in params:
-                return answer(*error_body(21602))
-            if kind == "Calls" and not (params.get("Twiml") or params.get("Url")):
-                return answer(*error_body(21205))
-            resource = self._resource(kind, params, now)
-            callback = params.get("StatusCallback")
-            if kind == "Messages":
-                self.messages[resource["sid"]] = resource
-                self._jobs.put(lambda: self._message_lifecycle(resource, callback))
-            else:
-                resource["_twiml"] = params.get("Twiml", "<Response/>")
-                self.calls[resource["sid"]] = resource
-                events = [v for k, v in pairs if k == "StatusCallbackEvent"] or ["completed"]
-                self._jobs.put(lambda: self._call_lifecycle(resource, callback, events))
-            public = {k: v for k, v in resource.items() if not k.startswith("_")}
-            return answer(201, public, new_sid=resource["sid"])
+            return self._accept(kind, params, pairs, now, answer)
 
         async def listing(kind: str, sid: str, request: Request):
             if not self._auth_ok(request, sid):

@@ -164,3 +164,13 @@ def test_a_bad_payload_on_the_alarm_key_is_counted_and_the_next_event_still_work
     pub.publish_until(fall("confirmed"), lambda: fake.created("Messages"))
     subs = srv.get("/status").json()["bus"]["subscriptions"]
     assert sum(sum(s["rejected"].values()) for s in subs.values()) >= 1
+
+
+def test_a_timeout_after_twilio_accepted_the_sms_is_checked_with_twilio_and_not_sent_twice(world):
+    start, fake, _, pub = world
+    fake.script("Messages", delay=1.5, accept=True)  # created, but the answer comes after the 1 s timeout
+    srv = start()
+    pub.publish_until(fall("confirmed"), lambda: rows_by(srv.url, "fall-1", channel="sms", state="sent"), timeout=20)
+    row = rows_by(srv.url, "fall-1", channel="sms")[0]
+    assert len(fake.created("Messages")) == 1 and row["provider_id"] == fake.created("Messages")[0].sid
+    assert [r.method for r in fake.requests if r.resource == "Messages"] == ["POST", "GET"]  # asked, did not resend
