@@ -123,6 +123,8 @@ class NotifyService(Service):
         """Write the core's output and state (caller holds the lock); wake the senders."""
         cases = self.core.take_dirty()
         new = self.outbox.record(notes, cases, now)
+        for n in notes:
+            log.info("queued %s/%s: %s by %s (%s)", n.alarm_id, n.step, n.contact, n.channel, n.purpose)
         for case in cases:
             if case.state in CLOSING:
                 n = self.outbox.cancel_pending(case.alarm_id, ("alarm", "technical"), now)
@@ -137,10 +139,7 @@ class NotifyService(Service):
             return
         now = self.clock()
         with self._lock:
-            notes = self.core.on_event(ev, now)
-            self._commit(notes, now)
-        if notes:
-            log.info("alarm %s %s: %d notification(s) queued", ev.alarm_id, ev.state, len(notes))
+            self._commit(self.core.on_event(ev, now), now)
 
     def acknowledge(self, alarm_id: str, contact: str) -> bool:
         """A keypad acknowledgement; False when the alarm was not waiting for one."""

@@ -59,8 +59,9 @@ def test_killed_between_steps_it_resumes_the_escalation_with_no_duplicate(world)
         assert sent_to(fake) == [("Calls", DAUGHTER), ("Messages", DAUGHTER), ("Messages", NEIGHBOUR), ("Messages", NEPHEW)]
         steps = {r["contact"]: r["step"] for r in notifications(f"http://127.0.0.1:{port}", "fall-1")}
         assert steps == {"daughter": "0", "neighbour": "1", "nephew": "2"}
-        neighbour = fake.created("Messages", NEIGHBOUR)[0]
-        assert neighbour.t - fake.created("Messages", DAUGHTER)[0].t == pytest.approx(2.5, abs=0.6)  # on schedule
+        daughter, neighbour, nephew = (fake.created("Messages", n)[0].t for n in (DAUGHTER, NEIGHBOUR, NEPHEW))
+        assert neighbour - daughter >= 2.4  # not before its time (the restart itself may take longer)
+        assert nephew - neighbour == pytest.approx(2.5, abs=0.5)  # and the next step keeps the schedule
     assert time.monotonic() - killed_at < 30
 
 
