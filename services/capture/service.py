@@ -48,9 +48,6 @@ class CaptureService(Service):
                  bus_cfg: BusConfig | None = None):
         self.cfg = site.camera(room, camera)  # KeyError naming the room/camera when unknown
         self.room, self.camera = room, camera
-        endpoint = site.services.capture
-        super().__init__(site, f"{room}.{camera}", host or endpoint.host,
-                         port if port is not None else endpoint.port + site.instance_index(room, camera), bus_cfg)
         self.params = self.cfg.capture
         self.core = CaptureCore(self.params, camera, tuple(self.cfg.resolution), self.cfg.fps, self.cfg.colour)
         self.masks_key = keys.masks(site.site, room, camera)
@@ -70,6 +67,9 @@ class CaptureService(Service):
         self.process_s = 0.0
         self._state_lock = threading.Lock()
         self._last_log = 0.0
+        endpoint = site.services.capture  # last: the base class's metrics registry reads the fields above
+        super().__init__(site, f"{room}.{camera}", host or endpoint.host,
+                         port if port is not None else endpoint.port + site.instance_index(room, camera), bus_cfg)
 
     # ----------------------------------------------------------------- source
     def _open(self):

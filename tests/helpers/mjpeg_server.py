@@ -118,7 +118,6 @@ class MjpegServer:
         h.send_header("Content-Type", f"multipart/x-mixed-replace; boundary={BOUNDARY}")
         h.send_header("Cache-Control", "no-cache")
         h.end_headers()
-        period = 1.0 / self.fps
         next_t = time.monotonic()
         i = 0
         try:
@@ -134,7 +133,8 @@ class MjpegServer:
                 h.wfile.flush()
                 self.sent += 1
                 i += 1
-                next_t += period
-                time.sleep(max(0.0, next_t - time.monotonic()))
+                next_t = max(next_t + 1.0 / self.fps, time.monotonic() - 1.0)  # fps may change while serving
+                while self._alive.is_set() and time.monotonic() < next_t:
+                    time.sleep(min(0.05, max(0.0, next_t - time.monotonic())))
         except OSError:  # the client went away or the server was stopped
             pass

@@ -1,0 +1,155 @@
+"""The capture service against real sources: an MJPEG camera on 127.0.0.1 that dies and comes back,
+cameras that never answer, corrupt frames, bad URIs; a real Zenoh router."""
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from capture.scenes import Person, Room
+from helpers.inproc import ServerThread, wait_until
+from helpers.mjpeg_server import MjpegServer
+from helpers.procs import free_port
+from services.capture.service import CaptureService
+from services.common import keys
+from services.common.bus import Bus
+from services.common.config.site import BusConfig
+from services.common.schema import CameraState, Masks
+
+
+class Listener:
+    """A separate bus session that records the masks and camera states of one camera."""
+
+    def __init__(self, endpoint: str):
+        self.bus = Bus(BusConfig(mode="client", connect=[endpoint]), "listener").open()
+        self.masks: list[tuple[float, Masks]] = []
+        self.states: list[CameraState] = []
+        self.lock = threading.Lock()
+        self.bus.subscribe(keys.masks("test", "living", "cam1"), self._on_masks, Masks)
+        self.bus.subscribe(keys.camera_state("test", "living", "cam1"), lambda k, m: self.states.append(m), CameraState)
+
+    def _on_masks(self, key, msg):
+        with self.lock:
+            self.masks.append((time.monotonic(), msg))
+
+    def masks_since(self, t: float) -> int:
+        with self.lock:
+            return sum(1 for at, _ in self.masks if at >= t)
+
+    def close(self):
+        self.bus.close()
+
+
+def walking_frames():
+    room = Room()
+    return lambda i: room.render([Person(x=40 + (2 * i) % 240, y=215)])[0]
+
+
+def test_masks_stop_when_the_mjpeg_camera_dies_and_flow_again_within_5_s_of_its_return(router, make_site):
+    cam = MjpegServer(walking_frames(), fps=15).start()
+    site, _ = make_site(cam.url, router.endpoint)
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    listener = Listener(router.endpoint)
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: listener.masks_since(0) > 10, timeout=20)
+            assert srv.get("/readyz").status_code == 200
+            assert srv.get("/status").json()["camera"]["state"] == "online"
+
+            cam.stop()  # the camera dies
+            died = time.monotonic()
+            st = wait_until(lambda: (lambda s: s if s["camera"]["state"] == "offline" else None)(srv.get("/status").json()), timeout=10)
+            assert "127.0.0.1" in st["camera"]["reason"]
+            r = srv.get("/readyz")
+            assert r.status_code == 503 and "camera cam1: offline" in r.json()["reasons"][0]
+            wait_until(lambda: any(s.state == "offline" for s in listener.states), timeout=5)
+            assert 'eldercare_camera_state{camera="cam1",room="living",state="offline"} 1.0' in srv.get("/metrics").text
+            quiet = time.monotonic()
+            time.sleep(0.5)
+            assert listener.masks_since(quiet) == 0
+
+            cam.start()  # back on the same port
+            back = time.monotonic()
+            wait_until(lambda: listener.masks_since(back) > 0, timeout=5)
+            flowing = time.monotonic() - back
+            wait_until(lambda: srv.get("/readyz").status_code == 200, timeout=5)
+            wait_until(lambda: listener.states[-1].state == "online", timeout=5)
+            status = srv.get("/status").json()
+            assert status["camera"]["reconnects"] >= 1
+            metrics = srv.get("/metrics").text
+            for name in ("eldercare_capture_fps", "eldercare_capture_frames_dropped_total", "eldercare_capture_reconnects_total",
+                         "eldercare_capture_last_frame_age_seconds", "eldercare_capture_bytes_published_total"):
+                assert name in metrics
+            print(f"camera died at +0 s; masks again {flowing:.2f} s after it came back (total outage {time.monotonic() - died:.1f} s)")
+    finally:
+        listener.close()
+        cam.stop()
+
+
+@pytest.mark.parametrize("source, problem", [
+    ("ftp://192.0.2.1/cam", "unknown source scheme 'ftp'"),
+    ("/nonexistent/cam.mp4", "no such file"),
+    ("SILENT", "did not answer within 1 s"),
+    ("HTML", "not an MJPEG stream"),
+])
+def test_bad_sources_are_reported_by_name_and_the_service_keeps_retrying(router, make_site, source, problem):
+    silent = MjpegServer(lambda i: None, mode="silent" if source == "SILENT" else "html").start()
+    uri = silent.url if source in ("SILENT", "HTML") else source
+    site, _ = make_site(uri, router.endpoint)
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    try:
+        with ServerThread(svc) as srv:
+            r = wait_until(lambda: (lambda r: r if problem in r.text else None)(srv.get("/readyz")), timeout=10)
+            assert r.status_code == 503 and "camera cam1: offline" in r.text
+            opens = svc.feed.opens
+            wait_until(lambda: svc.feed.opens >= opens + 2, timeout=10)  # still retrying
+            assert srv.get("/livez").status_code == 200
+    finally:
+        silent.stop()
+
+
+def test_corrupt_frames_are_counted_and_skipped_while_good_ones_flow(router, make_site):
+    cam = MjpegServer(walking_frames(), fps=20, mode="corrupt", corrupt_every=4).start()
+    site, _ = make_site(cam.url, router.endpoint)
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    listener = Listener(router.endpoint)
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: listener.masks_since(0) > 10 and svc.feed.corrupt >= 3, timeout=15)
+            st = srv.get("/status").json()["camera"]
+            assert st["state"] == "online" and st["frames_corrupt"] >= 3
+            assert "corrupt frame" in st["last_error"] and "127.0.0.1" in st["last_error"]
+    finally:
+        listener.close()
+        cam.stop()
+
+
+def test_a_camera_that_stops_sending_is_detected_as_stalled_and_reopened(router, make_site):
+    cam = MjpegServer(walking_frames(), fps=15).start()
+    site, _ = make_site(cam.url, router.endpoint)
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+            cam.fps = 0.2  # the stream goes on, but a frame only every 5 s: longer than the 1 s stall timeout
+            wait_until(lambda: svc.feed.state != "online", timeout=10)
+            assert "no data for 1 s" in svc.feed.reason or "stalled" in svc.feed.reason
+            cam.fps = 15
+            wait_until(lambda: svc.feed.state == "online" and svc.feed.reconnects >= 1, timeout=15)
+            assert srv.get("/readyz").status_code == 200
+    finally:
+        cam.stop()
+
+
+def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):
+    cam = MjpegServer(walking_frames(), fps=20).start()
+    site, _ = make_site(cam.url, router.endpoint)
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    try:
+        with ServerThread(svc):
+            wait_until(lambda: svc.skipped > 20, timeout=15)
+            published = svc.published
+            time.sleep(0.5)
+            assert svc.published <= published + 1 and svc.core.motion.background is not None
+    finally:
+        cam.stop()
