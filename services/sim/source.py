@@ -143,6 +143,8 @@ class SimSource:
             delay = self._epoch + i / self.fps - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            else:  # the reader fell behind: pace from now on, no burst of late frames
+                self._epoch -= delay
         self._next = i + 1
         self._t = i / self.fps
         if self.sim.camera_failed(self.camera_id, self._t):
