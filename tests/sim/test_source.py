@@ -88,4 +88,4 @@ def test_realtime_paces_frames_at_fps():
     for _ in range(6):
         src.read()
     elapsed = time.monotonic() - start
-    assert 6 / 15 - 0.02 <= elapsed < 6 / 15 + 0.5
+    assert 5 / 15 - 0.02 <= elapsed < 6 / 15 + 0.5  # the first may come at once if the warm-up frame was late
