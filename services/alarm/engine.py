@@ -26,7 +26,8 @@ class TrackWatch:
     track_id: int
     detector: FallDetector
     last_t: float
-    fall: str | None = None  # id of its open fall alarm
+    fall: str | None = None  # id of the open fall alarm it carries
+    merged: str | None = None  # id of the open fall alarm it is a second track of (the same lying person)
     handled: bool = False  # a carer closed this low episode's alarm: raise no new one until the person is up
     rest_in_episode: bool = False  # this low episode began in a rest zone
     zone_since: dict[str, float] = field(default_factory=dict)  # risky zone -> inside (in its window) since
@@ -63,7 +64,7 @@ class AlarmEngine:
         self.daytime = TimeWindow.parse(site.rules.inactivity.daytime, site.timezone)
         self.last_seen: tuple[str, float] | None = None  # (room, t) where somebody was last seen
         self.inactivity_alarm: str | None = None
-        self.first_tick: float | None = None
+        self.cameras_expected_since: float | None = None  # see expect_camera_reports
         self.dropped_samples = 0  # samples older than their track's last one
         self._seq = 0
 
@@ -101,6 +102,13 @@ class AlarmEngine:
             return []
         cw.not_online_since, cw.handled = None, False
         return [self._close(cw.alarm, t, "resolved", f"camera {camera} back online")] if cw.alarm else []
+
+    def expect_camera_reports(self, since: float) -> None:
+        """Every configured camera should report its state from ``since`` on (the service says so at start).
+
+        Without this call (a replay, a test) a camera counts as silent only after it has reported once.
+        """
+        self.cameras_expected_since = since
 
     def tick(self, t: float) -> list[AlarmChange]:
         """Time-driven transitions: fall dwell elapsed, tracks gone silent, inactivity, cameras offline."""
@@ -156,24 +164,49 @@ class AlarmEngine:
         det = w.detector
         x, y, _ = det.position
         alarm = self.alarms.get(w.fall) if w.fall else None
+        if w.merged and w.merged not in self.alarms:
+            w.merged = None
         if alarm is not None:
             alarm.x, alarm.y, alarm.z = det.where
-            if det.withdrawn and alarm.state == "suspected":
-                out.append(self._close(alarm.alarm_id, t, "cancelled", "the fast descent did not end on the floor"))
-            elif det.up_for(t) >= self.rule.getup_s:
-                state = "cancelled" if alarm.state == "suspected" else "resolved"
-                out.append(self._close(alarm.alarm_id, t, state, f"up again for {self.rule.getup_s:g} s"))
+            withdrawn = det.withdrawn and alarm.state == "suspected"
+            if (withdrawn or det.up_for(t) >= self.rule.getup_s) and not self._hand_over(rs, w, alarm):
+                if withdrawn:
+                    out.append(self._close(alarm.alarm_id, t, "cancelled", "the fast descent did not end on the floor"))
+                else:
+                    state = "cancelled" if alarm.state == "suspected" else "resolved"
+                    out.append(self._close(alarm.alarm_id, t, state, f"up again for {self.rule.getup_s:g} s"))
         elif not det.low:
             w.handled = w.rest_in_episode = False
-        elif not w.handled:
-            rest = rs.zones.rest_zone(x, y, t)
-            if rest:
+            w.merged = None
+        elif not w.handled and not w.merged:
+            near = self._nearby_fall(room, x, y, self.rule.merge_radius_m)
+            if near is not None and near.lost_at is not None:  # the lost person's track again
+                near.track_id, near.lost_at, w.fall = w.track_id, None, near.alarm_id
+            elif near is not None:
+                w.merged = near.alarm_id  # a second track on the same person: one incident, one alarm
+            elif rs.zones.rest_zone(x, y, t):
                 w.rest_in_episode = True
             else:
                 started = t if w.rest_in_episode else (det.low_since or t)
                 out.append(self._open_fall(room, t, w, started, det.low_reason))
         out += self._risky(rs, room, t, w)
         return out
+
+    def _nearby_fall(self, room: str, x: float, y: float, radius: float) -> Alarm | None:
+        near = [a for a in self.alarms.values() if a.room == room and a.kind == "fall" and a.x is not None
+                and math.dist((a.x, a.y), (x, y)) <= radius]
+        return min(near, key=lambda a: math.dist((a.x, a.y), (x, y)), default=None)
+
+    def _hand_over(self, rs: RoomState, w: TrackWatch, alarm: Alarm) -> bool:
+        """The alarm's track is up or gone: does another track still lie there? Then it carries the alarm on."""
+        heirs = [o for o in rs.watches.values() if o is not w and o.fall is None and o.detector.low
+                 and math.dist(o.detector.position[:2], (alarm.x, alarm.y)) <= self.rule.merge_radius_m]
+        if not heirs:
+            return False
+        heir = min(heirs, key=lambda o: math.dist(o.detector.position[:2], (alarm.x, alarm.y)))
+        heir.fall, heir.merged, w.fall = alarm.alarm_id, None, None
+        alarm.track_id, alarm.lost_at = heir.track_id, None
+        return True
 
     def _open_fall(self, room: str, t: float, w: TrackWatch, started: float, reason: str, lost: bool = False) -> AlarmChange:
         x, y, z = w.detector.where
@@ -186,10 +219,14 @@ class AlarmEngine:
         """A track died (or went silent): a person lost near the floor keeps (or gets) a fall alarm."""
         rs.watches.pop(w.track_id, None)
         if w.fall and w.fall in self.alarms:
-            self.alarms[w.fall].lost_at = t
+            alarm = self.alarms[w.fall]
+            if not self._hand_over(rs, w, alarm):
+                alarm.lost_at = t
             return []
         det = w.detector
         x, y, _ = det.position
+        if w.merged or self._nearby_fall(room, x, y, self.rule.merge_radius_m):
+            return []
         if det.near_floor and not w.handled and not rs.zones.rest_zone(x, y, t):
             return [self._open_fall(room, t, w, det.low_since if det.low else t, "track lost near the floor", lost=True)]
         return []
@@ -229,7 +266,7 @@ class AlarmEngine:
                 w.zone_handled.discard(zid)
         for zid in inside - set(w.zone_alarm) - w.zone_handled:
             since = w.zone_since.setdefault(zid, t)
-            if t - since >= rs.zones.risky(zid).zone.dwell_s:
+            if t - since >= rs.zones.risky_zone(zid).zone.dwell_s:
                 a = self._new("zone", room, t, "confirmed", since, f"in risky zone {zid} for {t - since:.0f} s",
                               track_id=w.track_id, x=x, y=y, z=z, zone=zid)
                 w.zone_alarm[zid] = a.alarm_id
@@ -237,7 +274,7 @@ class AlarmEngine:
         for zid, aid in list(w.zone_alarm.items()):
             if aid not in self.alarms:
                 del w.zone_alarm[zid]
-            elif rs.zones.risky(zid).contains(x, y):
+            elif rs.zones.risky_zone(zid).contains(x, y):
                 w.zone_out_since.pop(zid, None)
             elif t - w.zone_out_since.setdefault(zid, t) >= self.rule.getup_s:
                 out.append(self._close(aid, t, "resolved", f"left risky zone {zid}"))
@@ -256,16 +293,15 @@ class AlarmEngine:
         return [a.snapshot(t)]
 
     def _cameras(self, t: float) -> list[AlarmChange]:
-        self.first_tick = t if self.first_tick is None else self.first_tick
         after = self.site.rules.camera_offline.after_s
         out: list[AlarmChange] = []
         for (room, camera), cw in self.cameras.items():
             if cw.alarm or cw.handled:
                 continue
-            heard = cw.last_report if cw.last_report is not None else self.first_tick
+            heard = cw.last_report if cw.last_report is not None else self.cameras_expected_since
             if cw.not_online_since is not None and t - cw.not_online_since >= after:
                 since, reason = cw.not_online_since, f"camera {camera} {cw.state} for {t - cw.not_online_since:.0f} s"
-            elif t - heard >= after:
+            elif heard is not None and t - heard >= after:
                 since, reason = heard, f"no state report from camera {camera} for {t - heard:.0f} s"
             else:
                 continue
@@ -307,8 +343,8 @@ class AlarmEngine:
                 cw.alarm, cw.handled = None, handled
         else:
             for w in self.rooms[a.room].watches.values():
-                if w.fall == alarm_id:
-                    w.fall, w.handled = None, handled
+                if alarm_id in (w.fall, w.merged):
+                    w.fall, w.merged, w.handled = None, None, handled
                 for zid, aid in list(w.zone_alarm.items()):
                     if aid == alarm_id:
                         del w.zone_alarm[zid]

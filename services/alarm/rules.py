@@ -154,5 +154,5 @@ class ZoneMap:
     def risky_zones(self, x: float, y: float, t: float) -> set[str]:
         return {z.zone.id for z in self.risky if z.contains(x, y) and z.active(t)}
 
-    def risky(self, zone_id: str) -> ActiveZone:
+    def risky_zone(self, zone_id: str) -> ActiveZone:
         return next(z for z in self.risky if z.zone.id == zone_id)

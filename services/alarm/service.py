@@ -68,6 +68,7 @@ class AlarmService(Service):
         self.bus.subscribe(keys.all_camera_states(self.site.site), self._on_camera_state, CameraState)
 
     def start_workers(self) -> None:
+        self.engine.expect_camera_reports(self.clock())
         self.spawn(self._ticker, "tick")
 
     def stop_workers(self) -> None:

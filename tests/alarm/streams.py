@@ -30,10 +30,14 @@ def example_dict() -> dict:
     return data
 
 
-def make_site(**fall) -> Site:
-    """The example site (living room with a sofa rest zone and a front-door risky zone), fall rule overridden."""
+def make_site(zones: dict[str, list[dict]] | None = None, rules: dict | None = None, **fall) -> Site:
+    """The example site (living room: sofa rest zone, front-door risky zone 23:00-06:00; bedroom: bed rest zone),
+    with its fall rule, other rules or a room's zones overridden."""
     data = example_dict()
     data["rules"]["fall"].update(fall)
+    data["rules"].update(rules or {})
+    for room in data["rooms"]:
+        room["zones"] = (zones or {}).get(room["id"], room.get("zones", []))
     return site_from_dict(data, "test-site", EXAMPLE.parent)
 
 
@@ -83,11 +87,11 @@ def stream(people: list[Person], until: float, seed: int = 0, hz: float = HZ) ->
     return frames
 
 
-def run(engine, frames: list[Frame], room: str = "living") -> list:
-    """Drive the engine as ``eldercare replay`` does: observe once per iteration."""
+def run(engine, frames: list[Frame], room: str = "living", t0: float = 0.0) -> list:
+    """Drive the engine as ``eldercare replay`` does: observe once per iteration (at t0 + frame time)."""
     out = []
     for f in frames:
-        out += engine.observe(room, f.t, f.tracks, f.lost)
+        out += engine.observe(room, t0 + f.t, f.tracks, f.lost)
     return out
 
 

@@ -240,3 +240,29 @@ def test_a_fast_dip_that_does_not_stay_on_the_floor_is_withdrawn(engine):
     assert states(changes) == ["suspected", "cancelled"]
     assert "did not end on the floor" in changes[1].reason
     assert changes[1].t - changes[0].t < 3.0
+
+
+# ------------------------------------------ several tracks on one lying person
+def test_several_tracks_on_one_lying_person_give_one_alarm(engine):
+    # the tracker follows a lying body (1.7 m long) with tracks at its hips and its shoulders, and re-creates some
+    people = [Person(1, (2.6, 2.0), fall(at=2.0)),
+              Person(2, (3.4, 2.0), fall(at=2.1), dies=12.0),
+              Person(3, (3.2, 2.05), [(0.0, LYING)], born=14.0)]
+    changes = run(engine, stream(people, until=40.0))
+    assert states(changes) == ["suspected", "confirmed"]
+    assert len({c.alarm_id for c in changes}) == 1
+
+
+def test_the_alarm_goes_on_while_a_second_track_still_lies_there(engine):
+    # one of two tracks on the person floats up (a tracker artefact): the other still says lying
+    people = [Person(1, (2.6, 2.0), fall(at=2.0, up_at=8.0)), Person(2, (3.3, 2.0), fall(at=2.1))]
+    changes = run(engine, stream(people, until=40.0))
+    assert states(changes) == ["suspected", "confirmed"]
+    assert changes[-1].track_id == 2
+
+
+def test_two_people_falling_far_apart_give_two_alarms(engine):
+    people = [Person(1, (1.0, 1.0), fall(at=2.0)), Person(2, (4.0, 3.0), fall(at=3.0))]
+    changes = run(engine, stream(people, until=40.0))
+    assert sorted(states(changes)) == ["confirmed", "confirmed", "suspected", "suspected"]
+    assert {c.track_id for c in changes if c.state == "confirmed"} == {1, 2}
