@@ -15,7 +15,7 @@ from services.common.config import load_site
 from services.common.messages import encode
 
 from .conftest import tracks_message
-from .streams import LYING, STANDING, Frame, Person, fall
+from .streams import LYING, STANDING, Frame, Person, fall, stream
 
 KEY = keys.tracks("grandma-flat", "living")
 
@@ -87,3 +87,20 @@ def test_sigkill_between_suspected_and_confirmed_confirms_on_time_exactly_once(w
         assert [h["state"] for h in detail["history"]] == ["suspected", "confirmed"]
     finally:
         stop(proc)
+
+
+def test_a_change_made_while_the_router_is_down_is_stored_and_published_when_it_is_back(write_site, router, events):
+    svc = AlarmService(load_site(write_site()))
+    with ServerThread(svc) as srv:
+        wait_until(lambda: srv.get("/readyz").status_code == 200)
+        router.stop(signal.SIGKILL)
+        wait_until(lambda: not svc.bus.connected())
+        t0 = time.time()
+        for f in stream([Person(1, (2.5, 1.5), fall(at=0.5))], until=3.0):
+            svc.observe("living", t0 + f.t, f.tracks, f.lost)
+        [alarm] = svc.engine.open_alarms()
+        assert [c.state for _, c in svc.store.unpublished()] == ["suspected"]  # on disk, not yet out
+        router.start()
+        [ev] = wait_until(lambda: events.of("suspected"), timeout=30)
+        assert ev.alarm_id == alarm.alarm_id
+        wait_until(lambda: svc.store.unpublished() == [])
