@@ -70,13 +70,22 @@ class MotionDetector(ABC):
 class PaperBackground(MotionDetector):
     def __init__(self, params: CaptureParams):
         self.p = params
-        self.background: np.ndarray | None = None  # uint8, like the frames
+        self._background: np.ndarray | None = None  # uint8, like the frames
+        self._bg_mean: float | None = None
         self.previous: np.ndarray | None = None
         self.last_update = 0.0
         self._samples: list[np.ndarray] | None = None
         self._next_sample = 0.0
         self.updates = 0
         self.lighting_changes = 0
+
+    @property
+    def background(self) -> np.ndarray | None:
+        return self._background
+
+    @background.setter
+    def background(self, value: np.ndarray | None) -> None:
+        self._background, self._bg_mean = value, None  # the mean brightness is recomputed when needed
 
     def reset(self) -> None:
         self.background = self.previous = None
@@ -118,7 +127,9 @@ class PaperBackground(MotionDetector):
     def _is_lighting_change(self, image: np.ndarray, bg_moving: np.ndarray) -> bool:
         if cv2.countNonZero(bg_moving) > self.p.lighting_change_fraction * bg_moving.size:
             return True
-        now, before = sum(cv2.mean(image)[:3]), sum(cv2.mean(self.background)[:3])  # sums over channels
+        if self._bg_mean is None:
+            self._bg_mean = sum(cv2.mean(self.background)[:3])
+        now, before = sum(cv2.mean(image)[:3]), self._bg_mean  # sums over channels
         return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
 
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None) -> Motion:

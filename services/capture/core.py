@@ -21,7 +21,7 @@ import logging
 import cv2
 import numpy as np
 
-from services.common.colour import apply_boxes, cell_histograms, check_boxes, hsv_hist, to_hsv
+from services.common.colour import apply_boxes, cell_histograms_of, check_boxes, hsv_hist, to_hsv
 from services.common.config.capture import CaptureParams
 from services.common.schema import HIST_LEN, ColourModel, MaskFrame
 
@@ -55,8 +55,8 @@ class CaptureCore:
         self._protect: np.ndarray | None = None  # tracked-race pixels of the last frame
 
     # ----------------------------------------------------------------- input
-    def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
-        """-> (BGR at the processing resolution or None for grey input, grey)."""
+    def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """-> (BGR, None) or (None, grey) at the processing resolution."""
         if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8:
             raise FrameError(f"camera {self.camera}: expected a uint8 image, got {type(frame).__name__} "
                              f"{getattr(frame, 'dtype', '')}")
@@ -73,7 +73,7 @@ class CaptureCore:
             return None, frame
         if frame.shape[2] == 4:
             frame = cv2.cvtColor(frame, cv2.COLOR_BGRA2BGR)
-        return frame, cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        return frame, None
 
     @property
     def aspect_mismatch(self) -> bool:
@@ -106,14 +106,15 @@ class CaptureCore:
         self._protect = None
         if greyscale:
             return out
-        hsv = to_hsv(bgr)
-        if motion.mask.any():
-            hist = cell_histograms(hsv, motion.mask, (cols, rows))
+        idx = np.flatnonzero(motion.mask)
+        if idx.size:  # only the motion pixels are converted to HSV for the histograms
+            hsv_px = to_hsv(bgr.reshape(-1, 1, 3)[idx]).reshape(-1, 3)
+            hist = cell_histograms_of(hsv_px, idx, motion.mask.shape, (cols, rows))
             few = hist[:, :, :16].sum(axis=2) < self.params.hist_min_px  # hue marginal = motion px of the cell
             hist[few] = 0
             out.cell_hist = hist
         if models:
-            self._apply_models(hsv, models, out)
+            self._apply_models(bgr, models, out)
         return out
 
     # --------------------------------------------------------- colour models
@@ -130,9 +131,10 @@ class CaptureCore:
         x0, y0, x1, y1 = max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my)
         return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
-    def _apply_models(self, hsv: np.ndarray, models: list[ColourModel], out: MaskFrame) -> None:
+    def _apply_models(self, bgr: np.ndarray, models: list[ColourModel], out: MaskFrame) -> None:
         self.rejected_models = {}
-        protect = np.zeros(hsv.shape[:2], bool) if self.params.protect_tracked else None
+        protect = np.zeros(bgr.shape[:2], bool) if self.params.protect_tracked else None
+        hsv = to_hsv(bgr) if self.params.colour_scope == "frame" else None
         applied = 0
         for model in models:
             why = check_boxes(model.boxes)
@@ -145,16 +147,17 @@ class CaptureCore:
                 self.rejected_models[model.race] = why
                 continue
             applied += 1
-            if self.params.colour_scope == "roi":
-                x0, y0, x1, y1 = roi  # type: ignore[misc]
-                mask = np.zeros(hsv.shape[:2], bool)
-                mask[y0:y1, x0:x1] = apply_boxes(hsv[y0:y1, x0:x1], model.boxes)
+            if roi is not None:
+                x0, y0, x1, y1 = roi
+                hsv_roi = hsv[y0:y1, x0:x1] if hsv is not None else to_hsv(bgr[y0:y1, x0:x1])
+            if hsv is None:  # scope "roi": the mask only inside the (widened) ROI
+                mask = np.zeros(bgr.shape[:2], bool)
+                mask[y0:y1, x0:x1] = apply_boxes(hsv_roi, model.boxes)
             else:
                 mask = apply_boxes(hsv, model.boxes)
             out.colour[model.race] = mask
             if roi is not None:
-                x0, y0, x1, y1 = roi
-                out.race_hist[model.race] = hsv_hist(hsv[y0:y1, x0:x1].reshape(-1, 3))
+                out.race_hist[model.race] = hsv_hist(hsv_roi.reshape(-1, 3))
                 if protect is not None:
                     protect[y0:y1, x0:x1] |= mask[y0:y1, x0:x1]
         if protect is not None and protect.any():

@@ -75,13 +75,19 @@ def cell_histograms(hsv: np.ndarray, motion: np.ndarray, grid: tuple[int, int] =
 
     hsv: (H, W, 3) uint8; motion: (H, W) bool.  Returns (rows, cols, HIST_LEN) uint16 (saturating).
     """
-    cols, rows = int(grid[0]), int(grid[1])
-    height, width = motion.shape
     idx = np.flatnonzero(motion)
+    return cell_histograms_of(hsv.reshape(-1, 3)[idx], idx, motion.shape, grid)
+
+
+def cell_histograms_of(hsv_pixels: np.ndarray, idx: np.ndarray, shape: tuple[int, int], grid: tuple[int, int] = (8, 6)) -> np.ndarray:
+    """:func:`cell_histograms` from the HSV values ``(N, 3)`` of the pixels at flat indices ``idx``
+    of an image of ``shape`` (H, W): lets a caller convert only the motion pixels to HSV."""
+    cols, rows = int(grid[0]), int(grid[1])
+    height, width = shape
     if idx.size == 0:
         return np.zeros((rows, cols, HIST_LEN), np.uint16)
     cell = _cell_map(height, width, cols, rows)[idx] * HIST_LEN
-    h, s, v = _bins(hsv.reshape(-1, 3)[idx])
+    h, s, v = _bins(hsv_pixels)
     flat = np.concatenate([cell + h, cell + (H_BINS + s), cell + (H_BINS + S_BINS + v)])
     counts = np.bincount(flat, minlength=rows * cols * HIST_LEN)
     return np.minimum(counts, np.iinfo(np.uint16).max).astype(np.uint16).reshape(rows, cols, HIST_LEN)

@@ -1,0 +1,109 @@
+"""Privacy audit: everything a real ``eldercare capture`` process puts on the bus during a
+simulated scenario, read raw through a real router, checked against the rule: binary masks and
+coarse statistics only, nothing a frame could be rebuilt from."""
+import json
+import time
+import zlib
+
+import cv2
+import numpy as np
+import zenoh
+
+from helpers.inproc import wait_until
+from helpers.procs import eldercare, free_port, stop
+from services.common import keys
+from services.common.bus import Bus
+from services.common.config.site import BusConfig
+from services.common.messages import _HEAD, decode
+from services.common.schema import HIST_LEN, ColourModels
+from services.sim.world import Simulation
+from services.sim.scenario import load_scenario
+
+ALLOWED = {"masks", "camera-state", "status"}
+
+
+def blobs_of(payload: bytes) -> tuple[dict, list[bytes]]:
+    _, _, hlen = _HEAD.unpack_from(payload)
+    header = json.loads(payload[_HEAD.size:_HEAD.size + hlen])
+    pos, blobs = _HEAD.size + hlen, []
+    for size in header["blobs"]:
+        blobs.append(payload[pos:pos + size])
+        pos += size
+    return header, blobs
+
+
+def longest_list(value) -> int:
+    if isinstance(value, dict):
+        return max((longest_list(v) for v in value.values()), default=0)
+    if isinstance(value, list):
+        return max([len(value), *(longest_list(v) for v in value)])
+    return 0
+
+
+def smallest_jpeg_of_the_scenario() -> int:
+    sim = Simulation(load_scenario("walk"), seed=0)
+    sizes = [len(cv2.imencode(".jpg", sim.render("cam1", i).image, [cv2.IMWRITE_JPEG_QUALITY, 75])[1]) for i in range(0, 150, 15)]
+    return min(sizes)
+
+
+def test_capture_publishes_only_binary_masks_and_coarse_statistics(router, make_site):
+    site, path = make_site("sim://walk?seed=0#cam1", router.endpoint, realtime=True)
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([router.endpoint]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    seen: list[tuple[str, bytes]] = []
+    session = zenoh.open(conf)
+    sub = session.declare_subscriber(keys.everything("test"), lambda s: seen.append((str(s.key_expr), s.payload.to_bytes())))
+    tracker = Bus(BusConfig(mode="client", connect=[router.endpoint]), "fake-tracker").open()
+    port = free_port()
+    proc = eldercare("capture", "--site", str(path), "--room", "living", "--camera", "cam1", "--port", str(port))
+    try:
+        wait_until(lambda: sum(1 for k, _ in seen if k.endswith("/masks")) > 10, timeout=30)
+        # what the tracker sends back: a race's colour model with its ROI, so colour masks flow too
+        for _ in range(20):
+            tracker.publish(keys.colour_models("test", "living"), ColourModels(room="living", races=[
+                {"race": 7, "boxes": [[100, 130, 60, 255, 40, 255]], "roi": {"cam1": [0, 0, 320, 240]}},
+                {"race": 8, "boxes": [[0, 179, 0, 60, 120, 255]], "roi": {"cam1": [100, 50, 200, 200]}}]))
+            time.sleep(0.25)
+        wait_until(lambda: any(k.endswith("/status/capture/living.cam1") for k, _ in seen), timeout=10)
+    finally:
+        stop(proc)
+        sub.undeclare()
+        session.close()
+        tracker.close()
+    out = proc.stdout.read()
+    assert "Traceback" not in out, out
+
+    jpeg = smallest_jpeg_of_the_scenario()
+    kinds, colour_frames = {}, 0
+    for key, payload in seen:
+        msg = decode(payload)
+        if msg.KIND == "colour-models":  # the fake tracker's own messages
+            continue
+        kinds[msg.KIND] = kinds.get(msg.KIND, 0) + 1
+        assert msg.KIND in ALLOWED, f"{key}: capture published a {msg.KIND!r} message"
+        header, blobs = blobs_of(payload)
+        if msg.KIND == "masks":
+            w, h = msg.width, msg.height
+            bits = (w * h + 7) // 8
+            # every blob, decompressed, is exactly a bit mask or the uint16 histogram table: no 8-bit image fits in it
+            assert len(zlib.decompress(msg.motion)) == bits
+            if msg.races:
+                assert len(zlib.decompress(msg.colour)) == (len(msg.races) * w * h + 7) // 8
+                colour_frames += 1
+            if msg.hist_cells:
+                assert len(zlib.decompress(msg.hist)) == len(msg.hist_cells) * HIST_LEN * 2
+            assert len(msg.race_hist) in (0, len(msg.races)) and all(len(r) == HIST_LEN for r in msg.race_hist)
+            assert len(blobs) == 3 and sum(len(b) for b in blobs) == len(msg.motion) + len(msg.hist) + len(msg.colour)
+            frame = msg.to_frame()
+            assert frame.motion.dtype == bool and all(m.dtype == bool for m in frame.colour.values())
+            assert frame.cell_hist.shape[:2] == (6, 8)  # 8 x 6 cells of 40 x 40 pixels: coarse
+            # two race masks + motion + histograms together stay far below one ordinary JPEG of the frame
+            assert len(payload) < jpeg / 3, f"a masks message of {len(payload)} bytes is not far below a {jpeg}-byte JPEG"
+        else:
+            assert blobs == []  # state and status are JSON only
+            assert len(json.dumps(header["body"])) < 8000
+            assert longest_list(header["body"]) <= 64  # counters and reasons, no arrays of pixels
+    assert kinds.get("masks", 0) > 20 and kinds.get("camera-state", 0) >= 1 and kinds.get("status", 0) >= 1
+    assert colour_frames > 5
