@@ -138,11 +138,11 @@ class CaptureCore:
         applied = 0
         for model in models:
             why = check_boxes(model.boxes)
-            if why is None and applied >= self.params.max_races:
-                why = f"more than max_races={self.params.max_races} races"
             roi = self.roi(model)
             if why is None and roi is None and self.params.colour_scope == "roi":
                 why = f"no ROI for camera {self.camera}"
+            if why is None and applied >= self.params.max_races:
+                why = f"more than max_races={self.params.max_races} races"
             if why is not None:
                 self.rejected_models[model.race] = why
                 continue
