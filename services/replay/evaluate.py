@@ -4,7 +4,8 @@ Per frame, tracks are matched one-to-one to the people in the room (brute force 
 assignments, nearest first, gated at ``gate_m`` in 3D). Reported:
 - 3D error of matched tracks against each person's torso centre (median, p95, max);
 - the fraction of frames each person is tracked (after ``grace_s`` from entering);
-- identity switches: a person's matched track id changes from one matched frame to the next;
+- identity switches: a person's matched track changes and the new one holds for ``hold_s``
+  (a one-frame swap while two people touch is an ambiguity of the matching, not a switch);
 - false tracks: tracks matched to nobody, as track-seconds, and the longest such track.
 """
 from __future__ import annotations
@@ -26,6 +27,7 @@ class Score:
     false_track_s: float = 0.0
     longest_false_s: float = 0.0
     z_by_posture: dict[str, list[float]] = field(default_factory=dict)
+    switch_log: list[tuple] = field(default_factory=list)  # (t, person, old track, new track)
 
     def summary(self) -> dict:
         e = np.array(self.errors) if self.errors else np.array([np.nan])
@@ -64,8 +66,10 @@ def _match(people: np.ndarray, tracks: np.ndarray, gate: float) -> list[tuple[in
 
 
 class Evaluator:
-    def __init__(self, gate_m: float = 0.75, grace_s: float = 1.0):
+    def __init__(self, gate_m: float = 0.75, grace_s: float = 1.0, hold_s: float = 0.5):
         self.gate = gate_m
+        self.hold = hold_s
+        self._pending: dict[str, tuple[int, float]] = {}
         self.grace = grace_s
         self.score = Score()
         self._last_id: dict[str, int] = {}
@@ -94,11 +98,22 @@ class Evaluator:
             s.xy_errors.append(float(np.linalg.norm(P[p, :2] - T[k, :2])))
             s.z_errors.append(float(T[k, 2] - P[p, 2]))
             s.z_by_posture.setdefault(person.get("posture", "?"), []).append(float(T[k, 2]))
-            last = self._last_id.get(person["id"])
-            if last is not None and last != track["id"]:
-                s.switches[person["id"]] = s.switches.get(person["id"], 0) + 1
-            s.switches.setdefault(person["id"], 0)
-            self._last_id[person["id"]] = track["id"]
+            pid, tid = person["id"], track["id"]
+            s.switches.setdefault(pid, 0)
+            last = self._last_id.get(pid)
+            if last is None or last == tid:
+                self._last_id[pid] = tid
+                self._pending.pop(pid, None)
+                continue
+            cand, since = self._pending.get(pid, (tid, t))
+            if cand != tid:
+                cand, since = tid, t
+            self._pending[pid] = (cand, since)
+            if t - since >= self.hold - 1e-9:
+                s.switches[pid] += 1
+                s.switch_log.append((round(since, 2), pid, last, tid))
+                self._last_id[pid] = tid
+                self._pending.pop(pid)
         for i, person in enumerate(present):
             if t - self._entered[person["id"]] >= self.grace:
                 s.tracked.setdefault(person["id"], []).append(i in matched_people)

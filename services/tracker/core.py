@@ -101,14 +101,21 @@ class TrackerCore:
         explorer_fit = self.fitness.explorer_fitness(scores, slice(0, E))
         if R:
             races.fit = self.fitness.race_fitness(scores, slice(E, None)).reshape(R, M)
-            races.confine(p.race_radius_m)
+            motion = self.fitness.explorer_fitness(scores, slice(E, None)).reshape(R, M).max(axis=1)
+            for info, m, pos in zip(races.info, motion, races.position):
+                if m >= p.still_motion:
+                    info.anchor = None
+                elif info.anchor is None:
+                    info.anchor = pos[:2].copy()
+            races.confine(p.race_radius_m, p.still_radius_m)
             races.update_positions(t, self.floor, p.weight_power)
             self._timers(t)
             races.inject(explorers, explorer_fit, p.cover_radius_m)
             self._last_scores = (scores, E)
+        claims = self._claims() if R else None
         lost = self._deaths(t)
         self._merge(t)
-        born = self._births(t, explorers, explorer_fit)
+        born = self._births(t, explorers, explorer_fit, scores, claims)
         drift = None
         if len(races) and self._t_prev is not None and t > self._t_prev:
             dt = (t - self._t_prev) / max(1, p.iterations_per_frame)
@@ -154,8 +161,8 @@ class TrackerCore:
     def _probe_tops(self) -> np.ndarray:
         """Height of the top of each race's person, probed along a vertical column at its x-y.
 
-        The column is evaluated with the race's own fitness (motion + its colour); the top is
-        where support ends, going up from the race's mean height.  The paper's race position
+        The column is evaluated with the race's own fitness (motion + its colour) and with motion
+        alone; the top is where support ends, going up from the race's mean height.  The paper's race position
         (the middle of the visual hull) sits well below the torso of an upright person, and the
         top tells upright from lying.
         """
@@ -168,7 +175,9 @@ class TrackerCore:
         pts[:, :, :2] = races.position[:, None, :2]
         pts[:, :, 2] = z[None]
         s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(races.ids, K))
-        fit = self.fitness.race_fitness(s, slice(None)).reshape(R, K)
+        # motion covers the whole moving body (head included), colour only the clothes: the
+        # top is where both end (colour alone for a still person)
+        fit = np.maximum(self.fitness.race_fitness(s, slice(None)), self.fitness.explorer_fitness(s, slice(None))).reshape(R, K)
         best = fit.max(axis=1, keepdims=True)
         ok = fit >= self.floor + 0.5 * (best - self.floor)
         start = np.clip(np.rint(races.position[:, 2] / step).astype(int), 0, K - 1)
@@ -220,10 +229,46 @@ class TrackerCore:
             races.remove(np.array([r.id not in drop for r in races.info]))
             self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & drop)}
 
-    def _births(self, t: float, explorers: np.ndarray, fit: np.ndarray) -> list[int]:
-        """The fittest explorer above the birth threshold that no race covers founds a new race."""
+    def _claims(self) -> np.ndarray | None:
+        """Per camera, the image box each confirmed race's person occupies: (C, R', 4) with
+        x0, y0, x1, y1 in ideal-image pixels, from a box of ``claim_radius_m`` around the race
+        from the floor to its top; None when no race is confirmed."""
+        races = self.races
+        conf = [i for i, r in enumerate(races.info) if r.confirmed]
+        if not conf:
+            return None
+        rad = self.p.claim_radius_m
+        corners = []
+        for i in conf:
+            x, y = races.position[i, :2]
+            top = (races.info[i].top or self.hi[2]) + 0.1
+            corners += [[x + dx, y + dy, z] for dx in (-rad, rad) for dy in (-rad, rad) for z in (0.0, top)]
+        hom = np.column_stack([np.asarray(corners), np.ones(len(corners))]).T
+        q = self.rig.P @ hom  # (C, 3, 8 R')
+        z = np.maximum(q[:, 2], 1e-3)
+        uv = np.stack([q[:, 0] / z, q[:, 1] / z], axis=-1).reshape(len(self.rig.ids), len(conf), 8, 2)
+        return np.concatenate([uv.min(axis=2), uv.max(axis=2)], axis=-1)
+
+    def _explained(self, explorer: int, scores: Scores, claims: np.ndarray | None) -> np.ndarray:
+        """(C,) whether the explorer's projection in each camera falls on a confirmed race."""
+        if claims is None:
+            return np.zeros(len(self.rig.ids), bool)
+        uv = scores.uv[:, explorer].astype(float)[:, None, :]  # (C, 1, 2)
+        inside = (uv >= claims[..., :2]).all(axis=-1) & (uv <= claims[..., 2:]).all(axis=-1)
+        return inside.any(axis=1)
+
+    def _births(self, t: float, explorers: np.ndarray, fit: np.ndarray, scores: Scores, claims: np.ndarray | None) -> list[int]:
+        """The fittest explorer above the birth threshold that no race covers founds a new race.
+
+        Two more conditions keep phantoms out: enough cameras must see the explorer
+        (``birth_min_cameras``: a point seen by one or two cameras only is poorly constrained),
+        and in at least two of them its motion must not be explained by a race already tracked
+        there (the 'ghost' where the silhouettes of two tracked people cross).
+        """
         p, races = self.p, self.races
-        good = fit >= p.birth_threshold
+        n_seen = scores.seen[:, : len(explorers)].sum(axis=0)
+        need = min(p.birth_min_cameras, int(self.fitness.active.sum()))
+        good = (fit >= p.birth_threshold) & (n_seen >= max(1, need))
         if not good.any() or len(races) >= p.max_races:
             return []
         cand = np.flatnonzero(good)
@@ -233,6 +278,9 @@ class TrackerCore:
             if not len(cand):
                 return []
         best = cand[np.argmax(fit[cand])]
+        unexplained = scores.seen[:, best] & ~self._explained(best, scores, claims)
+        if claims is not None and unexplained.sum() < min(2, need):
+            return []
         near = cand[np.linalg.norm(explorers[cand, :2] - explorers[best, :2], axis=1) < p.cover_radius_m]
         seeds = explorers[near[np.argsort(-fit[near])]]
         info = races.found(seeds, t, self.rng, self.sigma)

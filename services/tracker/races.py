@@ -25,6 +25,7 @@ class RaceInfo:
     good_since: float | None = None
     cameras: list[str] = field(default_factory=list)
     top: float | None = None  # smoothed height of the top of the person (m)
+    anchor: np.ndarray | None = None  # where the race became still (no motion support), x-y
 
 
 class Races:
@@ -99,13 +100,19 @@ class Races:
         self.position = pos
         self._last_t = t
 
-    def confine(self, radius: float) -> None:
+    def confine(self, radius: float, still_radius: float) -> None:
         """Individuals that strayed further than ``radius`` (x-y) from their race get no fitness,
-        so a race cannot stretch over two people (they are bred away in the next generation)."""
+        so a race cannot stretch over two people (they are bred away in the next generation).
+        A still race (colour alone carries it) is held within ``still_radius`` of its anchor:
+        colour can keep a track where its person stopped, but not move it."""
         if not self.info:
             return
         d = self.pop[:, :, :2] - self.position[:, None, :2]
         self.fit[(d * d).sum(axis=2) > radius * radius] = 0.0
+        for r, info in enumerate(self.info):
+            if info.anchor is not None:
+                a = self.pop[r, :, :2] - info.anchor
+                self.fit[r, (a * a).sum(axis=1) > still_radius * still_radius] = 0.0
 
     def inject(self, explorers: np.ndarray, fitness: np.ndarray, radius: float) -> None:
         """Explorers near a race replace its worst individuals when they are fitter (paper III-A).

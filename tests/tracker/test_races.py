@@ -37,8 +37,18 @@ def test_confine_takes_fitness_from_individuals_that_strayed():
     races.update_positions(0.0, 0.0)
     races.pop[0] = [races.position[0], races.position[0] + [0.2, 0, 0], races.position[0] + [2.0, 0, 0]]
     races.fit[0] = 1.0
-    races.confine(0.5)
+    races.confine(0.5, 0.1)
     assert races.fit[0].tolist() == [1.0, 1.0, 0.0]
+
+
+def test_a_still_race_is_held_at_its_anchor():
+    races, _ = make(1, 3)
+    races.update_positions(0.0, 0.0)
+    races.info[0].anchor = races.position[0, :2].copy()
+    races.pop[0] = [races.position[0], races.position[0] + [0.2, 0, 0], races.position[0] + [0.05, 0, 0]]
+    races.fit[0] = 1.0
+    races.confine(0.5, 0.1)
+    assert races.fit[0].tolist() == [1.0, 0.0, 1.0]
 
 
 def test_explorers_near_a_race_replace_its_worst_individuals_when_fitter():

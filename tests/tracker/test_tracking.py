@@ -1,0 +1,71 @@
+"""Tracker behaviour on short simulated scenes (4 cameras, 320x240): the real capture and
+tracker cores, in process.  The long accuracy runs are benchmarks (bench/bench_tracker.py)."""
+import numpy as np
+import pytest
+
+from helpers.simrun import run_scenario
+
+
+def test_a_walker_is_followed_within_centimetres():
+    run = run_scenario("walk", 12)
+    s = run.summary
+    assert s["median_error_m"] < 0.10 and s["p95_error_m"] < 0.25, s
+    assert s["tracked_fraction"]["anna"] >= 0.95
+    assert s["identity_switches"]["anna"] == 0
+    assert s["longest_false_track_s"] < 2.0
+
+
+def test_two_people_crossing_keep_their_identities():
+    run = run_scenario("cross-2", 20)
+    s = run.summary
+    assert s["identity_switches"] == {"anna": 0, "bob": 0}, s
+    assert min(s["tracked_fraction"].values()) >= 0.9
+    assert s["longest_false_track_s"] < 2.0
+
+
+def test_a_person_entering_is_tracked_within_one_second():
+    run = run_scenario("cross-3", 8)
+    entered = next(e.t for e in run.sim.events() if e.kind == "entered" and e.person == "carla")
+    first = next(t for t, tracks, truth in run.steps
+                 if t >= entered and any(p["id"] == "carla" and p["in_room"] for p in truth)
+                 and any(np.linalg.norm(np.subtract([tr["x"], tr["y"]], next(p["torso"][:2] for p in truth if p["id"] == "carla"))) < 0.5 for tr in tracks))
+    assert first - entered <= 1.0
+
+
+def test_a_track_ends_within_three_seconds_of_its_person_leaving():
+    run = run_scenario("leave-room", 14)
+    left = next(e.t for e in run.sim.events() if e.kind == "left")
+    assert any(tracks for t, tracks, _ in run.steps if t < left)
+    after = [t for t, tracks, _ in run.steps if t > left and tracks]
+    assert not after or max(after) <= left + 3.0, f"tracks still alive {max(after) - left:.1f} s after the person left"
+
+
+def test_losing_one_camera_of_four_keeps_the_track():
+    run = run_scenario("camera-failure", 18)
+    s = run.summary
+    assert s["tracked_fraction"]["anna"] >= 0.97 and s["identity_switches"]["anna"] == 0, s
+    during = [tracks for t, tracks, _ in run.steps if 9.0 <= t <= 15.0]
+    assert all(len(tr) == 1 and "cam2" not in tr[0]["cameras"] for tr in during)
+
+
+def test_no_phantom_track_in_an_empty_room_with_lighting_drift():
+    run = run_scenario("empty-room-drift", 30)
+    assert run.summary["longest_false_track_s"] <= 2.0
+
+
+def test_the_point_of_a_lying_person_is_low_enough_for_the_fall_rule():
+    run = run_scenario("fall-forward", 14)
+    z = run.summary["track_z_by_posture"]
+    assert z["on_floor"]["p95"] < 0.35, z  # the default floor threshold is 0.45 m
+    assert z["standing"]["p5"] > 0.8
+
+
+def test_a_still_person_stays_tracked_after_the_background_absorbed_them():
+    """The paper's background model absorbs a sitting person at its next update; colour must
+    then carry the track.  beta is shortened to 15 s so the update happens inside the scene."""
+    run = run_scenario("sit-sofa-5min", 60, capture={"beta_s": 15.0})
+    sitting = [(t, tracks) for t, tracks, truth in run.steps if truth and truth[0]["posture"] == "sitting"]
+    assert sitting and sitting[-1][0] - sitting[0][0] > 30
+    assert all(len(tr) == 1 for _, tr in sitting), "the sitting person must be tracked in every frame"
+    ids = {tr[0]["id"] for _, tr in sitting}
+    assert len(ids) == 1
