@@ -157,7 +157,10 @@ class CaptureCore:
                 mask = apply_boxes(hsv, model.boxes)
             out.colour[model.race] = mask
             if roi is not None:
-                out.race_hist[model.race] = hsv_hist(hsv_roi.reshape(-1, 3))
+                # re-learning samples: the ROI's pixels that belong to the person (moving, or
+                # still and of the race's colour), not the floor and the walls around them
+                person = out.motion[y0:y1, x0:x1] | mask[y0:y1, x0:x1]
+                out.race_hist[model.race] = hsv_hist(hsv_roi[person])
                 if protect is not None:
                     protect[y0:y1, x0:x1] |= mask[y0:y1, x0:x1]
         if protect is not None and protect.any():

@@ -10,7 +10,7 @@ A colour model is a list of HSV *boxes* ``(h_lo, h_hi, s_lo, s_hi, v_lo, v_hi)``
 ranges, bounds inclusive.  A box whose ``h_lo > h_hi`` wraps around red (e.g. 170..5).
 
 Tolerances chosen here (the paper keeps "one tolerance on each colour channel" without values):
-hue +-4 (of 180, about 8 degrees), saturation +-24, value +-40 (of 256).  Value gets the widest
+hue +-2 (of 180, about 4 degrees: brown floors and wood sit just next to reds), saturation +-24, value +-40 (of 256).  Value gets the widest
 tolerance because shading and lighting move it most; hue is the most stable channel for
 saturated clothes.  Clothes with little saturation (white, grey, black) have a meaningless hue,
 so a model whose saturation stays below ``ACHROMATIC_S`` takes the whole hue circle, and a dark
@@ -30,7 +30,7 @@ Box = tuple[int, int, int, int, int, int]
 
 H_BINS, S_BINS, V_BINS = HIST_BINS
 HUE_MAX = 180  # OpenCV 8-bit hue is 0..179
-TOLERANCE = (4, 24, 40)  # (hue, saturation, value)
+TOLERANCE = (2, 24, 40)  # (hue, saturation, value)
 ACHROMATIC_S = 48  # saturation below this: hue is noise, the colour is grey or white
 DARK_V = 64  # value below this: hue and saturation are noise, the colour is black
 MIN_BOX_SPAN = (8, 24, 24)  # smallest (hue, sat, value) extent capture accepts in a box
@@ -94,16 +94,34 @@ def cell_histograms_of(hsv_pixels: np.ndarray, idx: np.ndarray, shape: tuple[int
 
 
 # ------------------------------------------------------------ colour learning
+def _runs(bins: list[int], n: int, circular: bool) -> list[list[int]]:
+    """Sorted bin indices grouped into runs of adjacent bins (joined across the wrap if circular)."""
+    runs: list[list[int]] = []
+    for b in sorted(bins):
+        if runs and b == runs[-1][-1] + 1:
+            runs[-1].append(b)
+        else:
+            runs.append([b])
+    if circular and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == n - 1:
+        runs[0] = runs.pop() + runs[0]  # a run across the wrap (reds)
+    return runs
+
+
 def _select(counts: np.ndarray, fraction: float, circular: bool) -> list[list[int]]:
     """Runs of adjacent bins (lists of bin indices) that define the colour on one channel.
 
-    The paper's rule: every bin holding more than ``fraction`` of the samples.  If no single bin
-    does (a spread-out channel), the window grown from the peak towards its larger neighbour
-    until it holds more than ``fraction`` stands in for it.
+    The paper's rule: the bins holding more than ``fraction`` of the samples.  A colour whose
+    samples straddle a bin edge (or the hue wrap, for reds) splits over two neighbouring bins,
+    so the rule is applied to *runs* of adjacent well-filled bins (each at least a third of
+    ``fraction``): a run holding more than ``fraction`` is selected whole.  If no run does (a
+    spread-out channel), the window grown from the peak towards its larger neighbour until it
+    holds more than ``fraction`` stands in for it.
     """
     n = len(counts)
     total = counts.sum()
-    chosen = set(np.flatnonzero(counts > fraction * total).tolist())
+    filled = np.flatnonzero(counts >= fraction * total / 3).tolist()
+    chosen = [r for r in _runs(filled, n, circular) if counts[[b % n for b in r]].sum() > fraction * total]
+    chosen = [r for r in chosen if len(r) <= max(2, n // 4)] or chosen  # a run over a quarter of the channel is no colour
     if not chosen:
         lo = hi = int(np.argmax(counts))
         held = counts[lo]
@@ -115,16 +133,8 @@ def _select(counts: np.ndarray, fraction: float, circular: bool) -> list[list[in
                 hi, held = right, held + rv
             else:
                 lo, held = left, held + lv
-        chosen = {b % n for b in range(lo, hi + 1)}
-    runs: list[list[int]] = []
-    for b in sorted(chosen):
-        if runs and b == runs[-1][-1] + 1:
-            runs[-1].append(b)
-        else:
-            runs.append([b])
-    if circular and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == n - 1:
-        runs[0] = runs.pop() + runs[0]  # a run across the wrap (reds)
-    return runs
+        chosen = _runs([b % n for b in range(lo, hi + 1)], n, circular)
+    return chosen
 
 
 def _linear_span(run: list[int], bins: int, tol: int) -> tuple[int, int]:

@@ -10,7 +10,8 @@ Colour, privacy-first (see docs/PRIVACY.md):
 - the tracker publishes each race's colour model (HSV boxes) and, per camera, the image
   rectangle where the race's fittest individuals project (``roi``);
 - capture applies every model to the frame and sends one binary colour mask per race, plus one
-  HSV histogram of the pixels inside that race's rectangle (``race_hist``) for re-learning.
+  HSV histogram of the person's pixels (moving or of its colour) inside that race's rectangle
+  (``race_hist``) for re-learning.
 """
 from __future__ import annotations
 

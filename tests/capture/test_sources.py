@@ -98,4 +98,6 @@ def test_colour_models_that_break_the_limits_are_not_applied_and_say_why():
     outside = np.ones((240, 320), bool)
     outside[y0:y1, x0:x1] = False
     assert mf.colour[1].any() and not (mf.colour[1] & outside).any()
-    assert mf.race_hist[1][:16].sum() == (x1 - x0) * (y1 - y0)
+    # the re-learning histogram counts the ROI's person pixels (moving or of the race's colour)
+    person = (mf.motion | mf.colour[1])[y0:y1, x0:x1]
+    assert 0 < mf.race_hist[1][:16].sum() == person.sum() < (x1 - x0) * (y1 - y0)
