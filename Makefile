@@ -6,11 +6,9 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test venv bench clean
 
+# deploy/install.sh is also the install step of the image (deploy/Dockerfile)
 $(STAMP): pyproject.toml
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "eldercare needs Python 3.11 ($(PYTHON) not found; set PYTHON=...)"; exit 1; }
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	PYTHON=$(PYTHON) sh deploy/install.sh $(VENV) -e '.[test]'
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -1,0 +1,1 @@
+"""Deployment: the docker compose document of a site (``eldercare deploy compose``)."""
