@@ -21,6 +21,7 @@ _COMMAND_MODULES = [
     "services.sim.cli",
     "services.replay.cli",
     "services.deploy.cli",
+    "services.demo.cli",
 ]
 
 DESCRIPTION = """\

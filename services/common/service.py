@@ -34,6 +34,11 @@ class _Collector:
     def __init__(self, service: "Service"):
         self.service = service
 
+    def describe(self):
+        # Families are only read at scrape time: without this, registering would call collect()
+        # from Service.__init__, before a subclass has set the fields its metrics read.
+        return []
+
     def collect(self):
         yield from self.service._base_metrics()
         yield from self.service.metric_families()
