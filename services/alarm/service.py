@@ -21,6 +21,7 @@ from services.common import keys, secrets
 from services.common.config.site import BusConfig, Site
 from services.common.schema import ALARM_KINDS, CameraState, Tracks
 from services.common.service import Service
+from services.dashboard import mount as mount_dashboard
 
 from .api import alarm_routes
 from .engine import AlarmEngine
@@ -66,6 +67,7 @@ class AlarmService(Service):
     def on_bus_open(self) -> None:
         self.bus.subscribe(keys.all_tracks(self.site.site), self._on_tracks, Tracks, maxsize=1024)
         self.bus.subscribe(keys.all_camera_states(self.site.site), self._on_camera_state, CameraState)
+        self.dashboard.subscribe(tracks=False, camera_states=False)  # it gets those from the handlers below
 
     def start_workers(self) -> None:
         self.engine.expect_camera_reports(self.clock())
@@ -87,6 +89,7 @@ class AlarmService(Service):
             "inputs": {"rejected": dict(self.rejected), "out_of_order_samples": self.engine.dropped_samples},
             "store": self.store.path,
             "api_token": self._token_note(),
+            "dashboard": self.dashboard.stats(),
         }
 
     def metric_families(self) -> Iterable:
@@ -107,6 +110,7 @@ class AlarmService(Service):
 
     def add_routes(self, app: FastAPI) -> None:
         app.include_router(alarm_routes(self))
+        self.dashboard = mount_dashboard(self, app, alarm_seed=lambda: self.store.query(limit=50))  # GET /, /events
 
     # ------------------------------------------------------------------ inputs
     def _on_tracks(self, key: str, msg: Tracks) -> None:
@@ -122,9 +126,11 @@ class AlarmService(Service):
             self.rejected[why] += 1
             log.warning("alarm: dropped a tracks message on %s: %s", key, why)
             return
+        self.dashboard.on_tracks(key, msg)
         self.observe(room, msg.t_ns / 1e9, msg.track_list(), msg.lost_list())
 
     def _on_camera_state(self, key: str, msg: CameraState) -> None:
+        self.dashboard.on_camera_state(key, msg)
         p = keys.parts(key)
         room, camera = p[2], p[4]
         with self._lock:

@@ -74,6 +74,10 @@ def all_status(site: str) -> str:
     return _key(chunk(site, "site"), "status", "**")
 
 
+def all_alive(site: str) -> str:
+    return _key(chunk(site, "site"), "alive", "*", "*")
+
+
 def everything(site: str) -> str:
     return _key(chunk(site, "site"), "**")
 

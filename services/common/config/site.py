@@ -96,12 +96,28 @@ class Bounds(Model):
         return self
 
 
+class Furniture(Model):
+    """A piece of furniture as its footprint on the floor (drawn on the dashboard's map; the rules do not use it)."""
+
+    id: str = Field(pattern=ID)
+    kind: str | None = Field(None, max_length=40, description="What it is, for the map's label (sofa, bed, table ...).")
+    min: tuple[float, float] = Field(description="Footprint corner (x, y) in room coordinates, metres.")
+    max: tuple[float, float]
+
+    @model_validator(mode="after")
+    def _order(self) -> "Furniture":
+        if self.min[0] >= self.max[0] or self.min[1] >= self.max[1]:
+            raise ValueError("min must be below max in x and y")
+        return self
+
+
 class Room(Model):
     id: str = Field(pattern=ID)
     name: str | None = None
     bounds: Bounds
     cameras: list[CameraConfig] = Field(min_length=1)
     zones: list[Zone] = Field(default_factory=list)
+    furniture: list[Furniture] = Field(default_factory=list, description="Furniture footprints, for the dashboard's map.")
     floor_height_m: float | None = Field(None, gt=0.0, description="Override of rules.fall.floor_height_m for this room.")
     tracker: TrackerParams = TrackerParams()
 
