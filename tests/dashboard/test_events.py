@@ -1,6 +1,6 @@
 """The dashboard's HTTP side on the real alarm service and a real router: the page, /dashboard/state and the SSE stream."""
+import signal
 import threading
-import time
 
 import httpx
 import pytest
@@ -8,6 +8,7 @@ import pytest
 from alarm.conftest import Feeder
 from alarm.streams import Person
 from helpers.inproc import ServerThread, wait_until
+from helpers.procs import eldercare, stop, wait_port
 from services.alarm.service import AlarmService
 from services.common import keys
 from services.common.messages import ServiceStatus
@@ -136,3 +137,21 @@ def test_the_state_snapshot_holds_positions_and_heights_only(server, peer):
     assert set(person) == {"id", "colour", "live", "cameras", "points"}
     assert all(len(p) == 4 and all(isinstance(v, (int, float)) for v in p) for p in person["points"])
     assert httpx.get(server.url + "/openapi.json").json()["paths"]["/events"]["get"]["summary"].startswith("Live updates")
+
+
+def test_eldercare_alarm_as_a_process_serves_the_dashboard_and_stops_on_sigterm_with_a_stream_open(site, tmp_path):
+    proc = eldercare("alarm", "--site", str(tmp_path / "site.yaml"))
+    url = f"http://127.0.0.1:{site.services.alarm.port}"
+    try:
+        wait_port(site.services.alarm.port, 20)
+        assert "eldercare" in httpx.get(url + "/", timeout=5).text
+        assert httpx.get(url + "/dashboard/static/app.js", timeout=5).status_code == 200
+        with EventStream(url + "/events") as es:
+            wait_until(lambda: es.of("health") and es.of("room", "bedroom"))
+            assert es.names()[0] == "layout"
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(8)  # uvicorn would wait for the stream forever; the stream ends instead
+            assert es.ended.wait(5)
+    finally:
+        stop(proc)
+    assert proc.returncode == -signal.SIGTERM  # ended by its own signal handling, not killed
