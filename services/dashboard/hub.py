@@ -123,7 +123,11 @@ class Dashboard:
     # --------------------------------------------------------------- outputs
     def changes(self, seen: Seen) -> list[tuple[str, Any]]:
         with self.lock:
-            return self.view.changes(seen, self.clock())
+            out = self.view.changes(seen, self.clock())
+        for name, data in out:
+            if name == "health":  # goes out every second: a lost router shows within one
+                data["bus"] = self.bus.readiness()
+        return out
 
     def snapshot(self) -> dict[str, Any]:
         """Everything the page would get on connecting, as one JSON object."""

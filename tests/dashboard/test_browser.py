@@ -48,6 +48,7 @@ def test_a_person_walks_falls_and_the_alarm_is_acknowledged_with_a_click(site, p
         wait_until(lambda: srv.get("/readyz").status_code == 200)
         page.goto(srv.url + "/")
         expect(page.locator("#conn")).to_have_attribute("data-state", "open", timeout=10_000)
+        expect(page.locator("#bus-problem")).to_be_hidden()
         living = page.locator('svg.map[data-room="living"]')
         expect(living.locator('rect.furniture[data-furniture-id="sofa"]')).to_have_count(1)
         expect(living.locator('rect.zone[data-zone-id="front-door"]')).to_have_count(1)

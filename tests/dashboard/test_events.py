@@ -155,3 +155,14 @@ def test_eldercare_alarm_as_a_process_serves_the_dashboard_and_stops_on_sigterm_
     finally:
         stop(proc)
     assert proc.returncode == -signal.SIGTERM  # ended by its own signal handling, not killed
+
+
+def test_a_lost_router_shows_in_the_health_within_seconds_and_clears_when_it_is_back(server, router):
+    bus = lambda: server.get("/dashboard/state").json()["health"]["bus"]  # noqa: E731
+    assert bus() is None
+    router.stop()
+    try:
+        assert "router" in wait_until(bus, timeout=10)
+    finally:
+        router.start()
+    wait_until(lambda: bus() is None, timeout=15)

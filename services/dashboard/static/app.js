@@ -341,6 +341,9 @@ function setupToken() {
 // ------------------------------------------------------------------ health
 function applyHealth(ev) {
   noteServerTime(ev.now);
+  const bus = document.getElementById("bus-problem");
+  bus.textContent = ev.bus ? `The alarm service has lost the bus (${ev.bus}): what this page shows may be out of date.` : "";
+  bus.hidden = !ev.bus;
   const age = (s) => (s === null || s === undefined ? "never" : `${fmtDuration(s)} ago`);
   const services = document.querySelector("#services tbody");
   services.replaceChildren();
