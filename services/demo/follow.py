@@ -29,8 +29,11 @@ class Seen:
     event: AlarmEvent
 
 
-def alarm_line(ev: AlarmEvent, scenario_t: float | None, room_names: dict[str, str]) -> str:
-    """``FALL ALARM confirmed in room living (Living room) at 10:15:02 [scenario t=27.4 s]: on the floor for 20 s (fall-...)``."""
+def alarm_line(ev: AlarmEvent, scenario_t: float | None, room_names: dict[str, str], again: bool = False) -> str:
+    """``>> FALL ALARM confirmed in room living (Living room) at 10:15:02 [scenario t=27.4 s]: on the floor for 20 s (fall-...)``.
+
+    ``again``: the same state of the same alarm was seen before (the alarm service republishes
+    its open alarms when it restarts)."""
     what = KIND_NAMES.get(ev.kind, ev.kind.upper())
     where = f"room {ev.room}" + (f" ({room_names[ev.room]})" if room_names.get(ev.room) not in (None, ev.room) else "")
     if ev.camera:
@@ -38,8 +41,9 @@ def alarm_line(ev: AlarmEvent, scenario_t: float | None, room_names: dict[str, s
     at = time.strftime("%H:%M:%S", time.localtime(ev.t_ns / 1e9)) if ev.t_ns else time.strftime("%H:%M:%S")
     clock = f" [scenario t={scenario_t:.1f} s]" if scenario_t is not None else ""
     pos = f" at x={ev.x:.2f} y={ev.y:.2f} m" if ev.x is not None and ev.y is not None else ""
-    mark = ">>" if ev.state == "confirmed" else "  "
-    return f"{mark} {what} {ev.state} in {where} at {at}{clock}{pos}: {ev.reason} ({ev.alarm_id})"
+    mark = ">>" if ev.state == "confirmed" and not again else "  "
+    tail = " - republished (the alarm service restarted)" if again else ""
+    return f"{mark} {what} {ev.state} in {where} at {at}{clock}{pos}: {ev.reason} ({ev.alarm_id}){tail}"
 
 
 class Follower:
@@ -68,11 +72,12 @@ class Follower:
     def _on_alarm(self, key: str, ev: AlarmEvent) -> None:
         seen = Seen(time.time(), self.scenario_clock(), ev)
         with self._lock:
+            again = any(s.event.alarm_id == ev.alarm_id and s.event.state == ev.state for s in self.seen)
             self.seen.append(seen)
             with open(self.journal, "a") as f:
                 f.write(json.dumps({"wall": round(seen.wall, 3), "scenario_t": None if seen.scenario_t is None else round(seen.scenario_t, 3),
                                     "key": key, **dataclasses.asdict(ev)}) + "\n")
-        self.say(alarm_line(ev, seen.scenario_t, self.room_names))
+        self.say(alarm_line(ev, seen.scenario_t, self.room_names, again))
 
     def _on_camera(self, key: str, st: CameraState) -> None:
         name = f"{st.room}/{st.camera}"
@@ -82,5 +87,10 @@ class Follower:
             self.say(f"   camera {st.camera} of room {st.room}: {before} -> {st.state}" + (f" ({st.reason})" if st.reason else ""))
 
     def confirmed(self, kind: str = "fall") -> list[Seen]:
+        """The first confirmation of each alarm of ``kind``."""
         with self._lock:
-            return [s for s in self.seen if s.event.kind == kind and s.event.state == "confirmed"]
+            first: dict[str, Seen] = {}
+            for s in self.seen:
+                if s.event.kind == kind and s.event.state == "confirmed":
+                    first.setdefault(s.event.alarm_id, s)
+            return list(first.values())

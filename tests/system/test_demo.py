@@ -1,0 +1,45 @@
+"""`make demo` as a user runs it: the whole system, a fall alarm on time, a clean Ctrl-C."""
+import os
+import re
+import time
+
+import pytest
+
+from .demorun import processes_mentioning
+
+pytestmark = pytest.mark.system
+
+
+def test_demo_shows_the_fall_alarm_within_dwell_plus_5_s_and_stops_cleanly_on_ctrl_c(demo_factory):
+    demo = demo_factory()  # the defaults of `make demo`: fall-forward, 4 cameras, dwell 20 s
+    _, _, dash = demo.wait_line(r"Dashboard: (http://127\.0\.0\.1:\d+/)", 90)
+    state = demo.state()
+    assert dash.group(1) == state["dashboard"]
+    assert set(state["processes"]) == {"router", "alarm", "notify", "tracker", "capture-cam1", "capture-cam2", "capture-cam3", "capture-cam4"}
+    reached, dwell = state["reached_floor"][0], state["dwell_s"]
+    assert dwell == 20.0
+
+    i, arrived, m = demo.wait_line(r">> FALL ALARM confirmed in room living .*\[scenario t=([\d.]+) s\].*\((fall-\S+)\)", reached + dwell + 60)
+    alarm_id = m.group(2)
+    t0 = demo.state()["scenario_t0"]
+    assert t0 is not None
+    # on the scenario clock (t = 0 when the first simulated camera played its first frame)
+    assert float(m.group(1)) <= reached + dwell + 5.0, demo.output
+    assert arrived - t0 <= reached + dwell + 5.0, demo.output
+    assert float(m.group(1)) >= reached + dwell - 1.0, "confirmed before the dwell was over"
+
+    demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 15, after=i - 1)
+    alarms = demo.get("alarm", "/alarms?kind=fall").json()
+    assert [(a["alarm_id"], a["state"]) for a in alarms] == [(alarm_id, "confirmed")]
+    rows = demo.get("notify", f"/notifications?alarm={alarm_id}").json()["notifications"]
+    assert len(rows) == 1 and rows[0]["channel"] == "console"
+
+    pids = [p["pid"] for p in demo.state()["processes"].values()]
+    started = time.monotonic()
+    assert demo.interrupt() == 0, demo.output
+    assert time.monotonic() - started < 30
+    assert "stopped" in demo.output.splitlines()[-1]
+    assert not processes_mentioning(str(demo.run_dir)), "child processes outlived the demo"
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
