@@ -49,6 +49,7 @@ class Motion:
     mask: np.ndarray  # (H, W) bool
     lighting_change: bool = False
     updated: bool = False  # the background was blended with this frame
+    settling: bool = False  # the background is still being learned: the mask is empty, not "no motion"
 
 
 class MotionDetector(ABC):
@@ -78,6 +79,9 @@ class PaperBackground(MotionDetector):
         self._next_sample = 0.0
         self.updates = 0
         self.lighting_changes = 0
+        self.ghosts_absorbed = 0
+        self._last_moving: np.ndarray | None = None  # (H, W) float32: last time a pixel differed from the previous frame
+        self._next_ghost_check = 0.0
 
     @property
     def background(self) -> np.ndarray | None:
@@ -148,11 +152,24 @@ class PaperBackground(MotionDetector):
         if self.p.min_blob_px > 9:  # the opening already removed anything smaller than 3x3
             mask = _drop_small_blobs(mask, self.p.min_blob_px)
         updated = False
+        if self.p.ghost_s > 0:
+            if self._last_moving is None or self._last_moving.shape != mask.shape:
+                self._last_moving = np.full(mask.shape, t, np.float32)
+            self._last_moving[cv2.dilate(frame_moving, _KERNEL, iterations=2).view(bool)] = t
         if self._samples is not None:
             self._bootstrap(image, t, mask, frame_moving)
+            if self._samples is not None:
+                # until the background is learned, differences with it are start-up ghosts, not
+                # people: publish nothing rather than phantoms (and say so)
+                self.previous = image
+                return Motion(np.zeros(image.shape[:2], bool), settling=True)
         elif t - self.last_update >= self.p.beta_s:
             self._update(image, t, mask, frame_moving, protect)
             updated = True
+        elif self.p.ghost_s > 0 and t >= self._next_ghost_check:
+            self._next_ghost_check = t + 0.5
+            if self._absorb_ghosts(image, t, mask, protect):
+                mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
         return Motion(mask.view(bool), updated=updated)
 
@@ -164,6 +181,21 @@ class PaperBackground(MotionDetector):
         self.last_update = t
         self.updates += 1
 
+
+    def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None) -> bool:
+        """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
+        (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
+        past heals all the same, and every pixel of a walking person changes within a second."""
+        still = mask.view(bool) & (self._last_moving < t - self.p.ghost_s)
+        if protect is not None:
+            still &= ~np.asarray(protect, dtype=bool)
+        if not still.any():
+            return False
+        bg = self.background.copy()
+        np.copyto(bg, image, where=still[:, :, None] if bg.ndim == 3 else still)
+        self.background = bg
+        self.ghosts_absorbed += 1
+        return True
 
     @staticmethod
     def _keep_moving(target: np.ndarray, old: np.ndarray, mask: np.ndarray, frame_moving: np.ndarray,

@@ -102,7 +102,7 @@ class CaptureCore:
         motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
-                        greyscale=greyscale, lighting_change=motion.lighting_change)
+                        greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling)
         self._protect = None
         if greyscale:
             return out
@@ -135,6 +135,7 @@ class CaptureCore:
         self.rejected_models = {}
         protect = np.zeros(bgr.shape[:2], bool) if self.params.protect_tracked else None
         hsv = to_hsv(bgr) if self.params.colour_scope == "frame" else None
+        sample = to_hsv(np.ascontiguousarray(bgr[::4, ::4])) if hsv is None else hsv[::4, ::4]  # for race_cover
         applied = 0
         for model in models:
             why = check_boxes(model.boxes)
@@ -156,6 +157,9 @@ class CaptureCore:
             else:
                 mask = apply_boxes(hsv, model.boxes)
             out.colour[model.race] = mask
+            # how much of the whole view matches the model: a person's clothes are a small part
+            # of it, a model that learned the floor or a wall matches much more
+            out.race_cover[model.race] = float(apply_boxes(sample, model.boxes).mean())
             if roi is not None:
                 # re-learning samples: the ROI's pixels that belong to the person (moving, or
                 # still and of the race's colour), not the floor and the walls around them

@@ -85,8 +85,10 @@ class MaskFrame:
     cell_hist: np.ndarray  # (rows, cols, HIST_LEN) uint16: HSV marginals of motion pixels per cell
     colour: dict[int, np.ndarray] = field(default_factory=dict)  # race -> (H, W) bool
     race_hist: dict[int, np.ndarray] = field(default_factory=dict)  # race -> (HIST_LEN,) counts in its ROI
+    race_cover: dict[int, float] = field(default_factory=dict)  # race -> fraction of the whole view matching its model
     greyscale: bool = False
     lighting_change: bool = False
+    settling: bool = False  # capture is (re)learning its background: the motion mask is empty, not "nobody moves"
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -111,8 +113,10 @@ class Masks(Message):
     races: list[int] = field(default_factory=list)
     colour: bytes = b""  # packed (len(races), H, W) bool
     race_hist: list[list[int]] = field(default_factory=list)  # per race, HIST_LEN counts
+    race_cover: list[float] = field(default_factory=list)  # per race, fraction of the view matching its model
     greyscale: bool = False
     lighting_change: bool = False
+    settling: bool = False
 
     def validate(self) -> None:
         if not (0 < self.width <= 4096 and 0 < self.height <= 4096):
@@ -121,6 +125,8 @@ class Masks(Message):
             raise DecodeError("masks: grid must be [cols, rows]")
         if len(self.race_hist) not in (0, len(self.races)):
             raise DecodeError("masks: race_hist must have one histogram per race")
+        if len(self.race_cover) not in (0, len(self.races)):
+            raise DecodeError("masks: race_cover must have one value per race")
 
     @classmethod
     def from_frame(cls, frame: MaskFrame, room: str, **header: Any) -> "Masks":
@@ -136,7 +142,8 @@ class Masks(Message):
             hist=zlib.compress(flat[cells].astype("<u2").tobytes()) if len(cells) else b"",
             races=races, colour=colour,
             race_hist=[np.asarray(frame.race_hist.get(r, np.zeros(HIST_LEN)), dtype=int).tolist() for r in races] if frame.race_hist else [],
-            greyscale=frame.greyscale, lighting_change=frame.lighting_change,
+            race_cover=[round(float(frame.race_cover.get(r, 0.0)), 4) for r in races] if frame.race_cover else [],
+            greyscale=frame.greyscale, lighting_change=frame.lighting_change, settling=frame.settling,
             t_ns=int(frame.t * 1e9), seq=frame.seq, **header,
         )
 
@@ -158,8 +165,10 @@ class Masks(Message):
             stack = unpack_masks(self.colour, (len(self.races), *shape))
             colour = {r: stack[i] for i, r in enumerate(self.races)}
         race_hist = {r: np.asarray(h, dtype=np.float64) for r, h in zip(self.races, self.race_hist)}
+        race_cover = {r: float(c) for r, c in zip(self.races, self.race_cover)}
         return MaskFrame(self.camera, self.t_ns / 1e9, self.seq, unpack_masks(self.motion, shape),
-                         hist.reshape(rows, cols, HIST_LEN), colour, race_hist, self.greyscale, self.lighting_change)
+                         hist.reshape(rows, cols, HIST_LEN), colour, race_hist, race_cover, self.greyscale, self.lighting_change,
+                         self.settling)
 
 
 @message

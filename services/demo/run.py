@@ -269,6 +269,7 @@ class Demo:
         if sup is None:
             return
         self.say("stopping: captures and tracker, then alarm and notify, then the router ...")
+        began = time.monotonic()
         order = [[n for n in sup.children if n.startswith("capture-") or n == "tracker"], ["alarm", "notify"]]
         killed = []
         for names in order:
@@ -279,7 +280,7 @@ class Demo:
             killed += sup.stop(["router"], timeout_s=3.0)
         self.write_state()
         confirmed = self.follower.confirmed("fall") if self.follower else []
-        self.say(f"stopped{' (SIGKILL needed for ' + ', '.join(killed) + ')' if killed else ''}: "
+        self.say(f"stopped in {time.monotonic() - began:.1f} s{' (SIGKILL needed for ' + ', '.join(killed) + ')' if killed else ''}: "
                  f"{len(confirmed)} fall alarm(s) confirmed, {sum(self.notified.values())} console notification(s); "
                  f"logs in {self.ds.run_dir / 'logs'}")  # type: ignore[union-attr]
         self.sup = None

@@ -7,6 +7,8 @@ assignments, nearest first, gated at ``gate_m`` in 3D). Reported:
 - identity switches: a person's matched track changes and the new one holds for ``hold_s``
   (a one-frame swap while two people touch is an ambiguity of the matching, not a switch);
 - false tracks: tracks matched to nobody, as track-seconds, and the longest such track.
+The first ``warmup_s`` (2 s) are not scored: capture learns its background then, and anyone in
+view at start leaves a short-lived ghost (docs/TRACKER.md).
 """
 from __future__ import annotations
 
@@ -66,8 +68,9 @@ def _match(people: np.ndarray, tracks: np.ndarray, gate: float) -> list[tuple[in
 
 
 class Evaluator:
-    def __init__(self, gate_m: float = 0.75, grace_s: float = 1.0, hold_s: float = 0.5):
+    def __init__(self, gate_m: float = 0.75, grace_s: float = 1.0, hold_s: float = 0.5, warmup_s: float = 2.0):
         self.gate = gate_m
+        self.warmup = warmup_s
         self.hold = hold_s
         self._pending: dict[str, tuple[int, float]] = {}
         self.grace = grace_s
@@ -80,6 +83,8 @@ class Evaluator:
 
     def add(self, t: float, tracks: list[dict], truth: list[dict]) -> None:
         """tracks: dicts with id, x, y, z; truth: dicts with id, torso, posture, in_room."""
+        if t < self.warmup:
+            return
         s = self.score
         s.frames += 1
         dt = 0.0 if self._t_prev is None else t - self._t_prev

@@ -70,18 +70,3 @@ def roi(uv: np.ndarray, seen: np.ndarray, fitness: np.ndarray, sizes: np.ndarray
         out.append((int(max(0, x0)), int(max(0, y0)), int(min(w, x1)), int(min(h, y1))))
     return out
 
-
-def hue_overlap(a: list[tuple[int, int, int, int, int, int]], b: list[tuple[int, int, int, int, int, int]]) -> bool:
-    """Whether two colour models share some hue (a re-learned model must stay the same colour:
-    lighting changes move value and saturation, not hue; a jump in hue means the samples were
-    mostly background)."""
-    def hues(boxes):
-        out = np.zeros(180, bool)
-        for h_lo, h_hi, *_ in boxes:
-            if h_lo <= h_hi:
-                out[h_lo:h_hi + 1] = True
-            else:
-                out[h_lo:] = True
-                out[:h_hi + 1] = True
-        return out
-    return bool((hues(a) & hues(b)).any())

@@ -25,7 +25,7 @@ from ..common.config import Room, TrackerParams
 from ..common.schema import ColourModel, MaskFrame, Track
 from . import colour
 from .explorers import Explorers
-from .fitness import CameraRig, FitnessModel, Scores
+from .fitness import CameraRig, FitnessModel, Scores, combine
 from .races import RaceInfo, Races
 
 
@@ -60,6 +60,7 @@ class TrackerCore:
         self._t_prev: float | None = None
         self._last_scores: tuple[Scores, int] | None = None
         self._dt_step = 0.0
+        self._views = np.zeros(0, int)
 
     # ------------------------------------------------------------------ step
     def step(self, t: float, frames: dict[str, MaskFrame | None]) -> TrackerOutput:
@@ -71,13 +72,15 @@ class TrackerCore:
         for c, f in enumerate(self.frames):
             if f is not None and f.shape != (self.rig.size[c, 1], self.rig.size[c, 0]):
                 raise ValueError(f"camera {self.rig.ids[c]}: mask is {f.shape[1]}x{f.shape[0]}, calibration is {self.rig.size[c, 0]}x{self.rig.size[c, 1]}")
+        # a global lighting change, or a camera (re)learning its background, makes masks unreliable
+        # for a moment: nobody dies then; a settling camera's empty mask means nothing: it does not vote
+        self._hold = any(f is not None and (f.lighting_change or f.settling) for f in self.frames)
+        self.frames = [None if f is not None and f.settling else f for f in self.frames]
         motion = [f.motion if f is not None else None for f in self.frames]
         races_with_colour = {r.id for r in self.races.info if r.colour is not None}
         colour_masks = {rid: [f.colour.get(rid) if f is not None else None for f in self.frames] for rid in races_with_colour}
         self.fitness.set_masks(motion, {k: v for k, v in colour_masks.items() if any(m is not None for m in v)})
         self.explorers.set_motion(motion, self.rng)
-        # a global lighting change makes every mask unreliable for a moment: nobody dies then
-        self._hold = any(f is not None and f.lighting_change for f in self.frames)
         lost: list[Track] = []
         born: list[int] = []
         for _ in range(self.p.iterations_per_frame):
@@ -100,8 +103,27 @@ class TrackerCore:
         scores = self.fitness.evaluate(points, race_of)
         explorer_fit = self.fitness.explorer_fitness(scores, slice(0, E))
         if R:
-            races.fit = self.fitness.race_fitness(scores, slice(E, None)).reshape(R, M)
+            support = self.fitness.race_support(scores, slice(E, None))  # (C, R*M)
+            races.fit = combine(support, scores.seen[:, E:], self.fitness.drop_worst).reshape(R, M)
+            best = races.fit.argmax(axis=1)
+            # 3D evidence: the best individual must be supported in at least two views whose
+            # motion is not explained by a better race (the ghost where two people's rays cross)
+            supported = support.reshape(-1, R, M)[:, np.arange(R), best] >= p.view_support  # (C, R)
+            claims = self._claims()
+            if claims is not None:
+                boxes, owners = claims
+                uv = scores.uv[:, E + np.arange(R) * M + best].astype(float)[:, :, None, :]  # (C, R, 1, 2)
+                inside = (uv >= boxes[:, None, :, :2]).all(axis=-1) & (uv <= boxes[:, None, :, 2:]).all(axis=-1)  # (C, R, R')
+                q = np.array([r.quality for r in races.info])
+                better = (q[owners][None, :] > q[:, None] + 0.05) & (owners[None, :] != np.arange(R)[:, None])  # (R, R')
+                supported &= ~(inside & better[None]).any(axis=2)
+            self._views = supported.sum(axis=0)
             motion = self.fitness.explorer_fitness(scores, slice(E, None)).reshape(R, M).max(axis=1)
+            # motion found by explorers close by also counts: the person set off again
+            moving = explorers[explorer_fit >= p.birth_threshold, :2]
+            if len(moving):
+                d = moving[None] - races.position[:, None, :2]
+                motion = np.where(((d * d).sum(axis=2) < p.cover_radius_m ** 2).any(axis=1), 1.0, motion)
             for info, m, pos in zip(races.info, motion, races.position):
                 if m >= p.still_motion:
                     info.anchor = None
@@ -112,7 +134,7 @@ class TrackerCore:
             self._timers(t)
             races.inject(explorers, explorer_fit, p.cover_radius_m)
             self._last_scores = (scores, E)
-        claims = self._claims() if R else None
+        claims = self._claims()
         lost = self._deaths(t)
         self._merge(t)
         born = self._births(t, explorers, explorer_fit, scores, claims)
@@ -128,8 +150,11 @@ class TrackerCore:
         """Death and confirmation timers from each race's best fitness."""
         p = self.p
         best = self.races.fit.max(axis=1)
-        for b, info in zip(best, self.races.info):
-            if b < p.death_threshold:
+        views = self._views if len(self._views) == len(best) else np.full(len(best), 99)
+        need = min(p.min_views, int(self.fitness.active.sum()))
+        for b, v, info in zip(best, views, self.races.info):
+            info.quality = 0.9 * info.quality + 0.1 * float(b)
+            if b < p.death_threshold or v < need:
                 if not self._hold:
                     info.low_since = t if info.low_since is None else info.low_since
                 info.good_since = None
@@ -188,7 +213,16 @@ class TrackerCore:
     def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray) -> None:
         p = self.p
         rois = colour.roi(uv, seen, fit, self.rig.size)
+        if info.colour is not None:
+            covers = [f.race_cover[info.id] for f in self.frames if f is not None and info.id in f.race_cover]
+            if covers and float(np.median(covers)) > p.max_colour_cover:
+                # the model matches much of the room (floor, wall): it is no person's colour
+                info.colour = None
+                info.colour_learned_at = t
+                info.colour_rejected += 1
         if info.colour is None:
+            if t - info.colour_learned_at < p.colour_relearn_s:
+                return
             boxes = colour.learn(colour.cell_histogram(self.frames, uv, seen), p.colour_bin_fraction)
             if boxes:
                 info.colour = ColourModel(info.id, boxes)
@@ -196,7 +230,7 @@ class TrackerCore:
         elif t - info.colour_learned_at >= p.colour_relearn_s:
             boxes = colour.learn(colour.race_histogram(self.frames, info.id), p.colour_bin_fraction)
             info.colour_learned_at = t
-            if boxes and colour.hue_overlap(boxes, info.colour.boxes):
+            if boxes:
                 info.colour = ColourModel(info.id, boxes)
         if info.colour is not None:
             info.colour.roi = {cid: r for cid, r in zip(self.rig.ids, rois) if r is not None}
@@ -214,7 +248,8 @@ class TrackerCore:
         return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
 
     def _merge(self, t: float) -> None:
-        """Two races on one person merge (the younger one goes) once they stay close for a while."""
+        """Two races on one person merge once they stay close for a while; the one with the lower
+        smoothed fitness goes (the older one on a tie)."""
         races, p = self.races, self.p
         if len(races) < 2:
             self._close_since.clear()
@@ -224,15 +259,18 @@ class TrackerCore:
         ids = [r.id for r in races.info]
         close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < p.merge_radius_m, 1)))}
         self._close_since = {k: self._close_since.get(k, t) for k in close}
-        drop = {max(a, b) for (a, b), since in self._close_since.items() if t - since >= p.merge_after_s}
+        quality = {r.id: r.quality for r in races.info}
+        # the race that has followed the person better (smoothed best fitness) stays; on a tie the older one
+        drop = {(a if (quality[a], -a) < (quality[b], -b) else b)
+                for (a, b), since in self._close_since.items() if t - since >= p.merge_after_s}
         if drop:
             races.remove(np.array([r.id not in drop for r in races.info]))
             self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & drop)}
 
-    def _claims(self) -> np.ndarray | None:
+    def _claims(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Per camera, the image box each confirmed race's person occupies: (C, R', 4) with
         x0, y0, x1, y1 in ideal-image pixels, from a box of ``claim_radius_m`` around the race
-        from the floor to its top; None when no race is confirmed."""
+        from the floor to its top, and the (R',) indices of those races; None without any."""
         races = self.races
         conf = [i for i, r in enumerate(races.info) if r.confirmed]
         if not conf:
@@ -247,17 +285,19 @@ class TrackerCore:
         q = self.rig.P @ hom  # (C, 3, 8 R')
         z = np.maximum(q[:, 2], 1e-3)
         uv = np.stack([q[:, 0] / z, q[:, 1] / z], axis=-1).reshape(len(self.rig.ids), len(conf), 8, 2)
-        return np.concatenate([uv.min(axis=2), uv.max(axis=2)], axis=-1)
+        return np.concatenate([uv.min(axis=2), uv.max(axis=2)], axis=-1), np.array(conf)
 
-    def _explained(self, explorer: int, scores: Scores, claims: np.ndarray | None) -> np.ndarray:
+    def _explained(self, explorer: int, scores: Scores, claims: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
         """(C,) whether the explorer's projection in each camera falls on a confirmed race."""
         if claims is None:
             return np.zeros(len(self.rig.ids), bool)
+        claims = claims[0]
         uv = scores.uv[:, explorer].astype(float)[:, None, :]  # (C, 1, 2)
         inside = (uv >= claims[..., :2]).all(axis=-1) & (uv <= claims[..., 2:]).all(axis=-1)
         return inside.any(axis=1)
 
-    def _births(self, t: float, explorers: np.ndarray, fit: np.ndarray, scores: Scores, claims: np.ndarray | None) -> list[int]:
+    def _births(self, t: float, explorers: np.ndarray, fit: np.ndarray, scores: Scores,
+                claims: tuple[np.ndarray, np.ndarray] | None) -> list[int]:
         """The fittest explorer above the birth threshold that no race covers founds a new race.
 
         Two more conditions keep phantoms out: enough cameras must see the explorer
@@ -294,7 +334,7 @@ class TrackerCore:
         return max(r.top - self.p.head_to_torso_m, self.p.torso_fraction * r.top)
 
     def _track(self, r: RaceInfo, t: float, position: np.ndarray, velocity: np.ndarray, best: float) -> Track:
-        x, y, z = position
+        x, y, z = position + self.p.lead_s * np.array([velocity[0], velocity[1], 0.0])
         z = self.published_z(r, z)
         vx, vy, vz = velocity
         return Track(r.id, float(x), float(y), float(z), float(vx), float(vy), float(vz), best,

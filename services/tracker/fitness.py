@@ -156,6 +156,9 @@ class FitnessModel:
         u, v, inside = self.rig.project(points)
         ig = self.integrals
         seen = inside & self.active[:, None] & (ig.offset[:, 0:1] >= 0)
+        if not seen.any():  # no camera has a mask (all offline or settling)
+            zero = np.zeros(seen.shape)
+            return Scores(zero + 1.0 / self.area, None, None, seen, np.stack([u, v], axis=-1))
         pix = np.where(seen, v * ig.stride + u, 0)
         k = ig.counts(pix, np.where(seen, ig.offset[:, 0:1], 0))
         p_mov = np.maximum(1, k) / self.area  # eq. 2
@@ -172,12 +175,16 @@ class FitnessModel:
         """Eq. 1 averaged over the cameras that see each explorer."""
         return combine(s.p_mov[:, sl], s.seen[:, sl], False)
 
-    def race_fitness(self, s: Scores, sl: slice) -> np.ndarray:
-        """Eq. 4; a camera without a colour mask for the race (greyscale camera, model not applied
-        yet) votes with motion alone."""
+    def race_support(self, s: Scores, sl: slice) -> np.ndarray:
+        """(C, N) per-camera eq. 4; a camera without a colour mask for the race (greyscale camera,
+        model not applied yet) votes with motion alone; 0 where the camera does not see it."""
         p_mov = s.p_mov[:, sl]
         per_cam = p_mov if s.p_col is None else np.where(s.has_colour[:, sl], 0.5 * (p_mov + s.p_col[:, sl]), p_mov)
-        return combine(per_cam, s.seen[:, sl], self.drop_worst)
+        return np.where(s.seen[:, sl], per_cam, 0.0)
+
+    def race_fitness(self, s: Scores, sl: slice) -> np.ndarray:
+        """Eq. 4 combined over the cameras that see each individual."""
+        return combine(self.race_support(s, sl), s.seen[:, sl], self.drop_worst)
 
 
 def combine(values: np.ndarray, seen: np.ndarray, drop_worst: bool) -> np.ndarray:

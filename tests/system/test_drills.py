@@ -183,3 +183,20 @@ def test_router_restart_camera_failure_and_garbage_during_a_fall_still_alarm_and
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: notify learns of alarms only from live events; one confirmed while it is down is "
+                                       "never notified (the alarm service republishes open alarms only when it itself restarts)")
+def test_a_fall_confirmed_while_notify_is_down_is_notified_once_it_is_back(demo_factory):
+    demo = demo_factory("--dwell", "10", "--restart-delay", "12")
+    _, _, m = demo.wait_line(SUSPECTED, 90)
+    alarm_id = m.group(1)
+    demo.kill("notify")
+    demo.wait_line(CONFIRMED, 60)
+    assert not demo.answers("notify"), "notify came back before the confirmation: the drill did not happen"
+    demo.wait_restarted("notify", 1, 60)
+    try:
+        demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 15)
+    finally:
+        assert demo.interrupt() == 0
+    notified_once(demo, alarm_id)

@@ -24,7 +24,7 @@ class CaptureParams(Model):
         0.3, gt=0.0, le=1.0, description="A jump of the mean brightness by more than this share (lights on/off, auto exposure) is a lighting change too."
     )
     protect_tracked: bool = Field(
-        False, description="Keep the pixels of tracked races (their colour masks inside their ROI) out of background updates, so a person who sits still is not absorbed (the paper absorbs them)."
+        True, description="Keep the pixels of tracked races (their colour masks inside their ROI) out of background updates, so a person who sits still is not absorbed (the paper absorbs them)."
     )
     colour_scope: Literal["roi", "frame"] = Field(
         "roi", description="roi: a race's colour mask only inside its ROI for this camera, widened by roi_margin (no ROI: no mask); frame: over the whole frame."
@@ -33,6 +33,9 @@ class CaptureParams(Model):
     max_races: int = Field(6, ge=0, le=16, description="At most this many colour masks per frame (a privacy bound: bits per pixel).")
     hist_min_px: int = Field(8, ge=1, description="A cell's histogram is sent only when it holds at least this many motion pixels.")
     bootstrap_s: float = Field(
-        4.0, ge=0.0, description="At start and after a lighting change, the background is the per-pixel median of frames over this many seconds (0: the first frame, as in the paper)."
+        2.0, ge=0.0, description="At start and after a lighting change, the background is the per-pixel median of frames over this many seconds (0: the first frame, as in the paper)."
+    )
+    ghost_s: float = Field(
+        3.0, ge=0.0, description="A motion blob in which nothing has moved (no frame difference) for this long is absorbed into the background at once instead of at the next beta update: the ghost a person leaves where they stood when the background was learned. Pixels protected by protect_tracked stay. 0: only the paper's updates."
     )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")
