@@ -24,7 +24,9 @@ class DemoRun:
     def __init__(self, run_dir: Path, *args: str):
         self.run_dir = Path(run_dir)
         # its own process group, like a command in a terminal: Ctrl-C there reaches the whole group
-        self.proc = eldercare("demo", "--no-browser", "--port-base", "0", "--run-dir", str(self.run_dir), *args, start_new_session=True)
+        # --duration: a demo orphaned by a killed test run ends by itself
+        self.proc = eldercare("demo", "--no-browser", "--port-base", "0", "--run-dir", str(self.run_dir), "--duration", "240", *args,
+                              start_new_session=True)
         self.lines: list[tuple[float, str]] = []
         self._cv = threading.Condition()
         self._reader = threading.Thread(target=self._read, daemon=True)

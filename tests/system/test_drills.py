@@ -161,12 +161,15 @@ def test_router_restart_camera_failure_and_garbage_during_a_fall_still_alarm_and
         for key, payloads in garbage(state["site_id"], state["room"], state["cameras"]).items():
             for p in payloads:
                 assert bus.publish(key, p)
+                time.sleep(0.02)  # capture keeps only the latest few colour messages: a burst would overflow, not be rejected
     finally:
         bus.close()
 
+    listeners = ("tracker", "alarm", "notify", "capture-cam1")
+
     def rejected_everywhere():
-        return all((demo.metric(n, "eldercare_bus_rejected") or 0) >= 5 for n in ("tracker", "alarm", "notify", "capture-cam1"))
-    assert eventually(rejected_everywhere, 10, 0.3), {n: demo.status(n)["bus"] for n in ("tracker", "alarm", "notify")}
+        return all((demo.metric(n, "eldercare_bus_rejected") or 0) >= 5 for n in listeners)
+    assert eventually(rejected_everywhere, 10, 0.3), {n: demo.status(n)["bus"] for n in listeners}
     masks_sub = demo.status("tracker")["bus"]["subscriptions"][keys.all_masks(state["site_id"], state["room"])]
     assert any("bad magic" in r for r in masks_sub["rejected"]) and any("expected a 'masks' message" in r for r in masks_sub["rejected"]), masks_sub
     assert demo.metric("alarm", "eldercare_alarm_input_rejected", reason="tracks: unknown room") == 1.0
@@ -188,7 +191,7 @@ def test_router_restart_camera_failure_and_garbage_during_a_fall_still_alarm_and
 @pytest.mark.xfail(strict=True, reason="known gap: notify learns of alarms only from live events; one confirmed while it is down is "
                                        "never notified (the alarm service republishes open alarms only when it itself restarts)")
 def test_a_fall_confirmed_while_notify_is_down_is_notified_once_it_is_back(demo_factory):
-    demo = demo_factory("--dwell", "10", "--restart-delay", "12")
+    demo = demo_factory("--dwell", "6", "--restart-delay", "9")
     _, _, m = demo.wait_line(SUSPECTED, 90)
     alarm_id = m.group(1)
     demo.kill("notify")
@@ -196,7 +199,7 @@ def test_a_fall_confirmed_while_notify_is_down_is_notified_once_it_is_back(demo_
     assert not demo.answers("notify"), "notify came back before the confirmation: the drill did not happen"
     demo.wait_restarted("notify", 1, 60)
     try:
-        demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 15)
+        demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 8)
     finally:
         assert demo.interrupt() == 0
     notified_once(demo, alarm_id)
