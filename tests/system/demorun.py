@@ -162,3 +162,11 @@ def processes_mentioning(text: str) -> list[int]:
         if text in cmd and state != "Z":
             out.append(int(d.name))
     return out
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` is a live (not zombie) process."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False

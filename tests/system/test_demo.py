@@ -1,11 +1,12 @@
 """`make demo` as a user runs it: the whole system, a fall alarm on time, a clean Ctrl-C."""
 import os
 import re
+import signal
 import time
 
 import pytest
 
-from .demorun import processes_mentioning
+from .demorun import alive, processes_mentioning
 
 pytestmark = pytest.mark.system
 
@@ -43,3 +44,20 @@ def test_demo_shows_the_fall_alarm_within_dwell_plus_5_s_and_stops_cleanly_on_ct
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_a_killed_demo_takes_its_processes_with_it(demo_factory):
+    demo = demo_factory("--cameras", "cam1", "cam2")
+    demo.wait_line(r"Ctrl-C stops everything", 90)
+    pids = [p["pid"] for p in demo.state()["processes"].values()]
+    assert len(pids) == 6 and all(pids)
+    demo.proc.kill()  # SIGKILL: the supervisor cannot stop anything itself
+    demo.proc.wait(10)
+    deadline = time.monotonic() + 15
+    while any(map(alive, pids)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    orphans = [p for p in pids if alive(p)]
+    for pid in orphans:  # a failing test cleans up after the demo it killed
+        os.kill(pid, signal.SIGKILL)
+    assert not orphans, "children outlived a killed demo (PR_SET_PDEATHSIG)"
+    assert not processes_mentioning(str(demo.run_dir))
