@@ -160,8 +160,8 @@ class Demo:
         self.say(f"run directory {ds.run_dir} (site.yaml, scenario.yaml, logs/, data/)")
         self.sup = sup = Supervisor(ds.run_dir / "logs", child_env(ds.run_dir / "secrets"), self._on_line, self.write_state,
                                     o.restart_delay_s, self.say)
-        router = sup.start(ChildSpec("router", ["--log-level", o.log_level, "router", "--listen", ds.ports.router_endpoint], ds.ports.router))
-        if not self._wait("the Zenoh router", lambda: port_open(ds.ports.router) or not router.running(), stop):
+        sup.start(ChildSpec("router", ["--log-level", o.log_level, "router", "--listen", ds.ports.router_endpoint], ds.ports.router))
+        if not self._wait("the Zenoh router", lambda: port_open(ds.ports.router), stop):
             return False
         self.follower = Follower(ds.site.site, ds.ports.router_endpoint, ds.run_dir / "alarms.jsonl", self.say, self.scenario_t,
                                  {r.id: r.name or r.id for r in ds.site.rooms})
