@@ -115,7 +115,9 @@ class TrackerCore:
                 uv = scores.uv[:, E + np.arange(R) * M + best].astype(float)[:, :, None, :]  # (C, R, 1, 2)
                 inside = (uv >= boxes[:, None, :, :2]).all(axis=-1) & (uv <= boxes[:, None, :, 2:]).all(axis=-1)  # (C, R, R')
                 q = np.array([r.quality for r in races.info])
-                better = (q[owners][None, :] > q[:, None] + 0.05) & (owners[None, :] != np.arange(R)[:, None])  # (R, R')
+                # only a race elsewhere explains another's motion: people side by side overlap in the images
+                gap = np.linalg.norm(races.position[:, None, :2] - races.position[owners][None, :, :2], axis=2)  # (R, R')
+                better = (q[owners][None, :] > q[:, None] + 0.05) & (gap > p.cover_radius_m)  # (R, R')
                 supported &= ~(inside & better[None]).any(axis=2)
             self._views = supported.sum(axis=0)
             motion = self.fitness.explorer_fitness(scores, slice(E, None)).reshape(R, M).max(axis=1)
@@ -153,7 +155,7 @@ class TrackerCore:
         views = self._views if len(self._views) == len(best) else np.full(len(best), 99)
         need = min(p.min_views, int(self.fitness.active.sum()))
         for b, v, info in zip(best, views, self.races.info):
-            info.quality = 0.9 * info.quality + 0.1 * float(b)
+            info.quality = float(b) if info.quality < 0 else 0.9 * info.quality + 0.1 * float(b)
             if b < p.death_threshold or v < need:
                 if not self._hold:
                     info.low_since = t if info.low_since is None else info.low_since

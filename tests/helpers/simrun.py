@@ -25,14 +25,15 @@ class SimRun:
 
 
 def run_scenario(name: str, duration_s: float | None = None, seed: int = 0, alarms: bool = False, tracker: dict | None = None,
-                 rules: dict | None = None, room: dict | None = None, capture: dict | None = None, start_s: float = 0.0) -> SimRun:
+                 rules: dict | None = None, room: dict | None = None, capture: dict | None = None, start_s: float = 0.0,
+                 warmup_s: float = 2.0) -> SimRun:
     sim = Simulation(name, seed=seed)
     site = site_for_simulation(sim, tracker=tracker, rules=rules, room=room)
     if capture:
         for cam in site.rooms[0].cameras:
             cam.capture = cam.capture.model_copy(update=capture)
     pipe = RoomPipeline(site, site.rooms[0].id, seed=seed, alarms=alarms)
-    run = SimRun(sim, evaluator=Evaluator())
+    run = SimRun(sim, evaluator=Evaluator(warmup_s=warmup_s))
     n = sim.frame_count() if duration_s is None else min(sim.frame_count(), int(round(duration_s * sim.fps)))
     for i in range(int(start_s * sim.fps), n):
         t = sim.time(i)

@@ -16,7 +16,9 @@ def test_a_walker_is_followed_within_centimetres():
 
 
 def test_two_people_crossing_keep_their_identities():
-    run = run_scenario("cross-2", 20)
+    # they cross at ~5 s and ~12 s; the first 4 s (capture learning its background, whose
+    # start-up ghosts heal within ghost_s) are not scored
+    run = run_scenario("cross-2", 22, warmup_s=4.0)
     s = run.summary
     assert s["identity_switches"] == {"anna": 0, "bob": 0}, s
     assert min(s["tracked_fraction"].values()) >= 0.9

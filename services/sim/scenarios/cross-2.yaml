@@ -1,5 +1,5 @@
-description: Two people walk from opposite corners and cross paths in the middle of the room.
-duration_s: 20
+description: Two people walk in from the west and east walls for two seconds, then cross paths in the middle of the room (t ~ 4 s), stand, and cross again on the way back (t ~ 11 s).
+duration_s: 22
 fps: 15
 room:
   size: [6.0, 4.0, 2.7]
@@ -16,8 +16,9 @@ people:
     height: 1.65
     shirt: red
     trousers: navy
-    start: {at: [0.8, 0.8], heading: 30}
+    start: {at: [0.7, 2.2], heading: -60}
     actions:
+      - walk: {to: [1.2, 1.2], speed: 0.55}
       - walk: {to: [4.8, 2.6], speed: 1.0}
       - stand: 2
       - walk: {to: [1.0, 2.4], speed: 1.0}
@@ -27,8 +28,9 @@ people:
     shirt: yellow
     trousers: black
     hair: hair-blond
-    start: {at: [4.8, 0.8], heading: 150}
+    start: {at: [5.2, 2.2], heading: -130}
     actions:
+      - walk: {to: [4.4, 1.2], speed: 0.65}
       - walk: {to: [0.9, 2.6], speed: 1.1}
       - stand: 2
       - walk: {to: [4.5, 1.9], speed: 1.0}
