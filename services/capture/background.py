@@ -82,6 +82,7 @@ class PaperBackground(MotionDetector):
         self.ghosts_absorbed = 0
         self._last_moving: np.ndarray | None = None  # (H, W) float32: last time a pixel differed from the previous frame
         self._next_ghost_check = 0.0
+        self._learned_ghosts: np.ndarray | None = None  # what differed from the background when it was learned
 
     @property
     def background(self) -> np.ndarray | None:
@@ -119,6 +120,7 @@ class PaperBackground(MotionDetector):
             self.background = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
             self._samples = None
             self.last_update = t
+            self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool)
 
     def _moving(self, image: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """(H, W) uint8 0/1: pixels whose largest channel difference exceeds the threshold."""
@@ -187,6 +189,13 @@ class PaperBackground(MotionDetector):
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
         still = mask.view(bool) & (self._last_moving < t - self.p.ghost_s)
+        if self._learned_ghosts is not None:
+            # what already differed from the background when it was just learned (someone near a
+            # camera while it learned) heals after 1 s of stillness; new still people do not
+            if t - self.last_update < 10.0:
+                still |= mask.view(bool) & self._learned_ghosts & (self._last_moving < t - min(1.0, self.p.ghost_s))
+            else:
+                self._learned_ghosts = None
         if protect is not None:
             still &= ~np.asarray(protect, dtype=bool)
         if not still.any():

@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Callable
 
 PR_SET_PDEATHSIG = 1
+QUICK_EXIT_S = 10.0  # a child that exits this soon after its start is crash-looping: its restart delay doubles
+MAX_RESTART_DELAY_S = 30.0
 LineHandler = Callable[[str, str], None]  # (child name, line)
 
 
@@ -54,6 +56,7 @@ class Child:
     restarts: int = 0
     exits: list = field(default_factory=list)  # (wall time, returncode) of unexpected exits
     restart_at: float | None = None  # wall time of a pending restart
+    quick_exits: int = 0  # exits in a row within QUICK_EXIT_S of their start (a crash loop backs off)
     reader: threading.Thread | None = None
 
     @property
@@ -135,8 +138,11 @@ class Supervisor:
             code = child.proc.poll()
             if code is not None and child.restart_at is None:
                 child.exits.append((round(now, 3), code))
-                child.restart_at = now + self.restart_delay_s
-                self.say(f"!! {child.name} stopped ({describe_exit(code)}); restarting it in {self.restart_delay_s:g} s")
+                child.quick_exits = child.quick_exits + 1 if now - child.started_at < QUICK_EXIT_S else 0
+                delay = min(MAX_RESTART_DELAY_S, self.restart_delay_s * 2 ** max(0, child.quick_exits - 1))
+                child.restart_at = now + delay
+                self.say(f"!! {child.name} stopped ({describe_exit(code)}); restarting it in {delay:g} s"
+                         + (f" (exited {child.quick_exits} times in a row right after starting: see {child.log_path})" if child.quick_exits > 1 else ""))
                 self.on_change()
             elif child.restart_at is not None and now >= child.restart_at:
                 if child.spec.before_restart:

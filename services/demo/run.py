@@ -36,7 +36,7 @@ from .site import DEFAULT_PORT_BASE, ROOM_ID, DemoError, DemoSite, prepare, set_
 
 NOTIFY_LINE = re.compile(r"(?:NOTIFY|DRY-RUN) .*")
 NOTIFY_ALARM = re.compile(r"NOTIFY .*?\[(\w+) ([^/\]\s]+)/")
-SHOWN = re.compile(r" (ERROR|CRITICAL) |^Traceback|Error: ")
+SHOWN = re.compile(r" (ERROR|CRITICAL) |^(ERROR|CRITICAL):|^Traceback|Error: ")
 
 
 @dataclass

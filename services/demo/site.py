@@ -17,6 +17,7 @@ Nothing here is an image: the simulated cameras render frames inside the capture
 from __future__ import annotations
 
 import os
+import random
 import secrets as pysecrets
 import socket
 from dataclasses import dataclass, field
@@ -67,7 +68,22 @@ def _port_free(port: int) -> bool:
     return True
 
 
-def _free_port() -> int:
+def _ephemeral_low() -> int:
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
+def _free_port(taken: set[int]) -> int:
+    """A free port below the kernel's ephemeral range: a port the OS hands out for port 0 can be
+    taken, before our service binds it, by the source port of any outgoing connection (the
+    services' own Zenoh sessions included)."""
+    lo = _ephemeral_low()
+    top = lo if lo > 12000 else 65536
+    for port in random.sample(range(10000, top), 200):
+        if port not in taken and _port_free(port):
+            return port
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -76,7 +92,13 @@ def _free_port() -> int:
 def choose_ports(base: int, cameras: list[str]) -> Ports:
     """``base`` 0: any free ports.  Otherwise router ``base``, alarm +1, notify +2, tracker +3, camera i +10+i."""
     if base == 0:
-        return Ports(_free_port(), _free_port(), _free_port(), _free_port(), {c: _free_port() for c in cameras})
+        taken: set[int] = set()
+        ports = []
+        for _ in range(4 + len(cameras)):
+            p = _free_port(taken)
+            taken.add(p)
+            ports.append(p)
+        return Ports(ports[0], ports[1], ports[2], ports[3], dict(zip(cameras, ports[4:])))
     if not 1024 <= base <= 65535 - 10 - len(cameras):
         raise DemoError(f"--port-base {base}: expected 0 (any free ports) or a port from 1024 to {65535 - 10 - len(cameras)}")
     ports = Ports(base, base + 1, base + 2, base + 3, {c: base + 10 + i for i, c in enumerate(cameras)})
@@ -185,8 +207,9 @@ def prepare(run_dir: str | Path, scenario: str = "fall-forward", dwell_s: float 
         sim.camera(cid).save(run_dir / calibs[cid])
     token_file = run_dir / "secrets" / "api_token"
     if not token_file.exists():
-        token_file.write_text(pysecrets.token_urlsafe(18))
-        token_file.chmod(0o600)
+        fd = os.open(token_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(pysecrets.token_urlsafe(18))
     ds = DemoSite(run_dir, run_dir / "site.yaml", scenario_path, played, None, ports, token_file.read_text().strip(),  # type: ignore[arg-type]
                   dwell_s, sim.events())
     write_yaml(ds.site_path, site_doc(played, {c: ds.source(c) for c in ids}, calibs, ports, run_dir, dwell_s, camera_offline_s))

@@ -204,9 +204,12 @@ class TrackerCore:
         s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(races.ids, K))
         # motion covers the whole moving body (head included), colour only the clothes: the
         # top is where both end (colour alone for a still person)
-        fit = np.maximum(self.fitness.race_fitness(s, slice(None)), self.fitness.explorer_fitness(s, slice(None))).reshape(R, K)
+        per_cam = np.maximum(self.fitness.race_support(s, slice(None)), np.where(s.seen, s.p_mov, 0.0))  # (C, R*K)
+        fit = combine(per_cam, s.seen, self.fitness.drop_worst).reshape(R, K)
+        views = (per_cam >= 0.5).sum(axis=0).reshape(R, K)
         best = fit.max(axis=1, keepdims=True)
-        ok = fit >= self.floor + 0.5 * (best - self.floor)
+        ok = (fit >= self.floor + 0.5 * (best - self.floor)) & (views >= min(2, int(self.fitness.active.sum())))
+        ok &= z[None] <= self.p.max_height_m
         start = np.clip(np.rint(races.position[:, 2] / step).astype(int), 0, K - 1)
         above = np.arange(K)[None] >= start[:, None]
         end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle

@@ -40,6 +40,7 @@ class TrackerParams(Model):
         "torso", description="Height of the published point: 'mean' is the paper's fitness-weighted mean (the middle of the visual hull); 'torso' estimates the torso centre from the top of the race (see docs/TRACKER.md).")
     head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person...")
     torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
+    max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
     top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height.")
     lead_s: float = Field(0.1, ge=0.0, le=0.5, description="Publish the x-y position this far ahead along the race's velocity (compensates the lag of the race behind a walking person).")
     seed: int | None = Field(None, description="Random seed (None: from the OS).")
