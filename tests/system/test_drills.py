@@ -88,7 +88,9 @@ def test_kill_9_of_each_service_during_a_fall_still_alarms_and_notifies_once(dem
     assert float(c.group(1)) <= state["reached_floor"][0] + 35 + 5, demo.output
     demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 15)
 
-    # after the notification: notify and alarm die again; nothing is sent twice
+    # after the notification (recorded as sent: a crash between a console send and its record sends it again,
+    # by design: console and webhook are at-least-once): notify and alarm die again; nothing is sent twice
+    assert eventually(lambda: [r["state"] for r in demo.get("notify", f"/notifications?alarm={alarm_id}").json()["notifications"]] == ["sent"], 10)
     kill_and_see(demo, "notify", lambda: True, restarts=2)
     kill_and_see(demo, "alarm", lambda: True, restarts=2)
     demo.wait_line(rf"FALL ALARM confirmed .*\({re.escape(alarm_id)}\) - republished", 15)  # alarm republishes open alarms at start
