@@ -19,6 +19,12 @@ def site_for_simulation(sim: Simulation, cameras: list[str] | None = None, track
         d = c.to_dict()
         cam["calibration"] = {"K": d["camera_matrix"], "dist": d["distortion_coefficients"], "rvec": d["rvec"],
                               "tvec": d["tvec"], "image_size": [d["image_width"], d["image_height"]]}
+    # an installer marks where lying down is normal: the beds and sofas become rest zones, and
+    # all furniture is drawn on the dashboard
+    furniture = sim.scenario.room.furniture
+    r["zones"] = [{"id": f.id, "kind": "rest", "min": list(f.min[:2]), "max": list(f.max[:2])}
+                  for f in furniture if f.kind in ("bed", "sofa")]
+    r["furniture"] = [{"id": f.id, "kind": f.kind, "min": list(f.min[:2]), "max": list(f.max[:2])} for f in furniture]
     if tracker:
         r["tracker"] = tracker
     if room:

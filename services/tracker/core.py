@@ -61,6 +61,7 @@ class TrackerCore:
         self._last_scores: tuple[Scores, int] | None = None
         self._dt_step = 0.0
         self._views = np.zeros(0, int)
+        self._claims_now = None
 
     # ------------------------------------------------------------------ step
     def step(self, t: float, frames: dict[str, MaskFrame | None]) -> TrackerOutput:
@@ -80,7 +81,7 @@ class TrackerCore:
         races_with_colour = {r.id for r in self.races.info if r.colour is not None}
         colour_masks = {rid: [f.colour.get(rid) if f is not None else None for f in self.frames] for rid in races_with_colour}
         self.fitness.set_masks(motion, {k: v for k, v in colour_masks.items() if any(m is not None for m in v)})
-        self.explorers.set_motion(motion, self.rng)
+        self.explorers.set_motion(motion, self.rng, pool=max(256, 2 * self.p.explorers))
         lost: list[Track] = []
         born: list[int] = []
         for _ in range(self.p.iterations_per_frame):
@@ -109,7 +110,7 @@ class TrackerCore:
             # 3D evidence: the best individual must be supported in at least two views whose
             # motion is not explained by a better race (the ghost where two people's rays cross)
             supported = support.reshape(-1, R, M)[:, np.arange(R), best] >= p.view_support  # (C, R)
-            claims = self._claims()
+            claims = self._claims_now = self._claims()
             if claims is not None:
                 boxes, owners = claims
                 uv = scores.uv[:, E + np.arange(R) * M + best].astype(float)[:, :, None, :]  # (C, R, 1, 2)
@@ -136,7 +137,7 @@ class TrackerCore:
             self._timers(t)
             races.inject(explorers, explorer_fit, p.cover_radius_m)
             self._last_scores = (scores, E)
-        claims = self._claims()
+        claims = self._claims_now if R else None
         lost = self._deaths(t)
         self._merge(t)
         born = self._births(t, explorers, explorer_fit, scores, claims)
@@ -228,6 +229,9 @@ class TrackerCore:
         if info.colour is None:
             if t - info.colour_learned_at < p.colour_relearn_s:
                 return
+            if t - info.colour_tried_at < 0.5:
+                return
+            info.colour_tried_at = t
             boxes = colour.learn(colour.cell_histogram(self.frames, uv, seen), p.colour_bin_fraction)
             if boxes:
                 info.colour = ColourModel(info.id, boxes)

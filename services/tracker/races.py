@@ -20,6 +20,7 @@ class RaceInfo:
     born: float
     colour: ColourModel | None = None
     colour_learned_at: float = -np.inf
+    colour_tried_at: float = -np.inf
     quality: float = -1.0  # smoothed best fitness (exponential, ~10 iterations); -1 before the first
     colour_rejected: int = 0  # models dropped for matching too much of the room
     low_since: float | None = None  # best fitness under the death threshold since

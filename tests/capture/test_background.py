@@ -1,4 +1,5 @@
 """services/capture/background.py on synthetic frames: motion, lighting changes, absorption, ghosts."""
+import cv2
 import numpy as np
 import pytest
 
@@ -53,20 +54,23 @@ def test_lighting_step_is_recovered_within_two_seconds(low, ramp_frames):
     room, det = Room(), PaperBackground(CaptureParams())
     gain = lambda i: 1.0 if i < 90 else (1.0 + (low - 1.0) * min(1.0, (i - 89) / ramp_frames))  # noqa: E731
     walker = lambda i: [Person(x=20 + 2.0 * i, y=215)] if 60 <= i else []  # noqa: E731
-    changed = []
+    changed, stray = [], []
     for i, m, labels in run(det, room, walker, range(160), gain_at=gain):
         if i >= 90:
             changed.append(m.mask.mean())
+            near = cv2.dilate((labels > 0).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+            stray.append((m.mask & ~near).mean())
             if m.lighting_change:
                 assert not m.mask.any()
-    # no more than about a quarter of the frame is ever motion, and after 2 s it is person-sized again
+    # no more than about a quarter of the frame is ever motion (while the background is re-learned
+    # the mask is empty and flagged settling), and 2 s after the step only the walker moves
     assert max(changed) < 0.25
-    assert max(changed[int(2 * FPS):]) < 0.05
+    assert max(stray[int(2 * FPS):]) < 0.01
     assert det.lighting_changes >= 1
 
 
 def test_still_person_is_absorbed_at_the_next_update_as_in_the_paper():
-    room, det = Room(), PaperBackground(CaptureParams(beta_s=10.0, bootstrap_s=0.0))
+    room, det = Room(), PaperBackground(CaptureParams(beta_s=10.0, bootstrap_s=0.0, ghost_s=0.0))  # the paper's model alone
     sitter = lambda i: [Person(x=60, y=215)] if i >= 15 else []  # noqa: E731
     cover = {i: (m.mask & (labels > 0)).sum() / max(1, (labels > 0).sum()) for i, m, labels in run(det, room, sitter, range(320))}
     assert cover[100] > 0.9  # before the update at t = 10 s: still seen (differs from the background)
@@ -97,3 +101,21 @@ def test_person_walking_past_at_update_time_is_not_stamped_into_the_background()
     walker = lambda i: [Person(x=40 + 4 * (i - 60), y=215)] if 60 <= i < 110 else []  # noqa: E731
     later = [m.mask.mean() for i, m, _ in run(det, room, walker, range(160)) if i >= 115]
     assert det.updates >= 1 and max(later) < 0.003
+
+
+def test_a_still_blob_is_absorbed_after_ghost_s_unless_protected():
+    """Our addition to the paper: a blob where nothing moved for ghost_s heals (the ghost of
+    someone who stood where the background was learned); protected pixels (a tracked race) stay."""
+    room = Room()
+    plain = PaperBackground(CaptureParams(bootstrap_s=0.0, ghost_s=3.0))
+    kept = PaperBackground(CaptureParams(bootstrap_s=0.0, ghost_s=3.0))
+    person_px = room.render([Person(x=60, y=215)])[1] > 0
+    sitter = lambda i: [Person(x=60, y=215)] if i >= 15 else []  # noqa: E731
+    cover_plain, cover_kept = {}, {}
+    for i in range(15 * 8):
+        img, labels = room.render(sitter(i))
+        cover_plain[i] = (plain.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
+        cover_kept[i] = (kept.apply(img, i / FPS, protect=person_px).mask & person_px).mean() / person_px.mean()
+    assert cover_plain[15 + int(2 * FPS)] > 0.9  # still seen 2 s after sitting down
+    assert cover_plain[15 + int(4.5 * FPS)] < 0.05  # absorbed once still for ghost_s
+    assert min(cover_kept[i] for i in range(15 + int(4.5 * FPS), 120)) > 0.9

@@ -80,7 +80,9 @@ def _sit_still_for_five_minutes(variants: dict[str, CaptureParams], camera: str 
 
 
 def test_person_sitting_still_for_five_minutes_stays_covered_by_their_race_colour_mask():
-    res, cores = _sit_still_for_five_minutes({"paper": CaptureParams(), "protected": CaptureParams(protect_tracked=True)})
+    # "paper": the paper's background model alone (our defaults protect tracked races and heal ghosts)
+    res, cores = _sit_still_for_five_minutes({"paper": CaptureParams(protect_tracked=False, ghost_s=0.0),
+                                               "protected": CaptureParams(protect_tracked=True, ghost_s=0.0)})
     t, motion, colour, stray = res["paper"].T
     seated = (t > 20) & (t < 240)
     after = t > 250  # after the paper's background update at 4 min
