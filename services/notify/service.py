@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import json
 import logging
 import threading
 import time
+import urllib.request
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -69,6 +71,8 @@ class NotifyService(Service):
         self._workers: list[threading.Thread] = []
         self.core.load(self.outbox.cases(since=clock() - CASE_MEMORY_S))
         ep = site.services.notify
+        self.caught_up = 0
+        self.catch_up_error: str | None = None
         super().__init__(site, "main", host or ep.host, port or ep.port, bus_cfg)
 
     # ---------------------------------------------------------------- hooks
@@ -76,7 +80,8 @@ class NotifyService(Service):
         self.bus.subscribe(keys.all_alarms(self.site.site), self._on_event, AlarmEvent)
 
     def start_workers(self) -> None:
-        self._workers = [self.spawn(self._recover, "recover"), self.spawn(self._escalate, "escalate")]
+        self._workers = [self.spawn(self._recover, "recover"), self.spawn(self._escalate, "escalate"),
+                         self.spawn(self._catch_up, "catch-up")]
         self._workers += [self.spawn(self._sender, f"sender-{i}") for i in range(self.cfg.senders)]
 
     def stop_workers(self) -> None:
@@ -100,6 +105,7 @@ class NotifyService(Service):
             "secrets": {n: describe(n) for n in ("twilio_account_sid", "twilio_auth_token", "webhook_secret", "api_token")},
             "outbox": self.outbox.counts(), "open_alarms": open_cases,
             "attempts": {f"{ch}/{outcome}": n for (ch, outcome), n in sorted(self.counters.items())},
+            "catch_up": {"alarms": self.caught_up, "error": self.catch_up_error},
         }}
 
     def metric_families(self) -> Iterable:
@@ -140,6 +146,38 @@ class NotifyService(Service):
         now = self.clock()
         with self._lock:
             self._commit(self.core.on_event(ev, now), now)
+
+    def _catch_up(self) -> None:
+        """The bus keeps no history: an alarm confirmed while notify was down (or not yet started)
+        would never be notified.  So at start ask the alarm service for the confirmed alarms and
+        treat each as a live event (the escalation core ignores alarms it already handles);
+        retried until the alarm service answers."""
+        url = f"{alarm_api_url(self.site).rstrip('/')}/alarms?state=confirmed&limit=200"
+        delay = 1.0
+        while not self.stopping.is_set():
+            try:
+                with urllib.request.urlopen(url, timeout=self.cfg.request_timeout_s) as resp:
+                    rows = json.loads(resp.read())
+            except (OSError, ValueError) as exc:
+                self.catch_up_error = f"{url}: {exc}"
+                self.stopping.wait(delay)
+                delay = min(delay * 2, 30.0)
+                continue
+            self.catch_up_error = None
+            for row in rows:
+                try:
+                    ev = AlarmEvent(alarm_id=row["alarm_id"], room=row["room"], kind=row["kind"], state=row["state"],
+                                    reason=row.get("reason", ""), track_id=row.get("track_id"), x=row.get("x"), y=row.get("y"),
+                                    z=row.get("z"), started_ns=int(float(row.get("started", 0)) * 1e9), zone=row.get("zone"),
+                                    camera=row.get("camera"), t_ns=int(float(row["t"]) * 1e9), src="alarm/main (catch-up)")
+                    ev.validate()
+                except (KeyError, TypeError, ValueError) as exc:
+                    log.warning("notify: catch-up: cannot use alarm %r from %s: %s", row.get("alarm_id"), url, exc)
+                    continue
+                self.caught_up += 1
+                log.info("notify: catch-up: alarm %s is confirmed (since before notify started)", ev.alarm_id)
+                self._on_event("catch-up", ev)
+            return
 
     def acknowledge(self, alarm_id: str, contact: str) -> bool:
         """A keypad acknowledgement; False when the alarm was not waiting for one."""

@@ -190,8 +190,6 @@ def test_router_restart_camera_failure_and_garbage_during_a_fall_still_alarm_and
             os.kill(pid, 0)
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: notify learns of alarms only from live events; one confirmed while it is down is "
-                                       "never notified (the alarm service republishes open alarms only when it itself restarts)")
 def test_a_fall_confirmed_while_notify_is_down_is_notified_once_it_is_back(demo_factory):
     demo = demo_factory("--dwell", "6", "--restart-delay", "9")
     _, _, m = demo.wait_line(SUSPECTED, 90)
@@ -202,6 +200,6 @@ def test_a_fall_confirmed_while_notify_is_down_is_notified_once_it_is_back(demo_
     demo.wait_restarted("notify", 1, 60)
     try:
         demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 8)
+        notified_once(demo, alarm_id)  # notify caught up with the alarm service at start
     finally:
         assert demo.interrupt() == 0
-    notified_once(demo, alarm_id)
