@@ -154,7 +154,7 @@ class PaperBackground(MotionDetector):
         if self.p.min_blob_px > 9:  # the opening already removed anything smaller than 3x3
             mask = _drop_small_blobs(mask, self.p.min_blob_px)
         updated = False
-        if self.p.ghost_s > 0:
+        if self.p.ghost_s > 0 or self.p.learned_ghost_s > 0:
             if self._last_moving is None or self._last_moving.shape != mask.shape:
                 self._last_moving = np.full(mask.shape, t, np.float32)
             self._last_moving[cv2.dilate(frame_moving, _KERNEL, iterations=2).view(bool)] = t
@@ -168,7 +168,7 @@ class PaperBackground(MotionDetector):
         elif t - self.last_update >= self.p.beta_s:
             self._update(image, t, mask, frame_moving, protect)
             updated = True
-        elif self.p.ghost_s > 0 and t >= self._next_ghost_check:
+        elif (self.p.ghost_s > 0 or self._learned_ghosts is not None) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             if self._absorb_ghosts(image, t, mask, protect):
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
@@ -188,12 +188,12 @@ class PaperBackground(MotionDetector):
         """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
-        still = mask.view(bool) & (self._last_moving < t - self.p.ghost_s)
-        if self._learned_ghosts is not None:
+        still = mask.view(bool) & (self._last_moving < t - self.p.ghost_s) if self.p.ghost_s > 0 else np.zeros(mask.shape, bool)
+        if self._learned_ghosts is not None and self.p.learned_ghost_s > 0:
             # what already differed from the background when it was just learned (someone near a
             # camera while it learned) heals after 1 s of stillness; new still people do not
             if t - self.last_update < 10.0:
-                still |= mask.view(bool) & self._learned_ghosts & (self._last_moving < t - min(1.0, self.p.ghost_s))
+                still |= mask.view(bool) & self._learned_ghosts & (self._last_moving < t - self.p.learned_ghost_s)
             else:
                 self._learned_ghosts = None
         if protect is not None:

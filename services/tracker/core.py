@@ -84,10 +84,12 @@ class TrackerCore:
         self.explorers.set_motion(motion, self.rng, pool=max(256, 2 * self.p.explorers))
         lost: list[Track] = []
         born: list[int] = []
+        self._claims_now = self._claims()  # image boxes of the people tracked: once per set of masks
         for _ in range(self.p.iterations_per_frame):
             l, b = self._iterate(t)
             lost += l
             born += b
+        self._merge(t)
         self._dt_step = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
         self._per_step(t)
@@ -103,6 +105,7 @@ class TrackerCore:
         race_of = np.concatenate([np.full(E, -1, np.int64), np.repeat(races.ids, M)])
         scores = self.fitness.evaluate(points, race_of)
         explorer_fit = self.fitness.explorer_fitness(scores, slice(0, E))
+        claims = None
         if R:
             support = self.fitness.race_support(scores, slice(E, None))  # (C, R*M)
             races.fit = combine(support, scores.seen[:, E:], self.fitness.drop_worst).reshape(R, M)
@@ -110,18 +113,19 @@ class TrackerCore:
             # 3D evidence: the best individual must be supported in at least two views whose
             # motion is not explained by a better race (the ghost where two people's rays cross)
             supported = support.reshape(-1, R, M)[:, np.arange(R), best] >= p.view_support  # (C, R)
-            claims = self._claims_now = self._claims()
-            if claims is not None:
+            claims = self._current_claims()
+            if claims is not None and len(claims[1]) > 0 and R > 1:
                 boxes, owners = claims
                 uv = scores.uv[:, E + np.arange(R) * M + best].astype(float)[:, :, None, :]  # (C, R, 1, 2)
                 inside = (uv >= boxes[:, None, :, :2]).all(axis=-1) & (uv <= boxes[:, None, :, 2:]).all(axis=-1)  # (C, R, R')
                 q = np.array([r.quality for r in races.info])
                 # only a race elsewhere explains another's motion: people side by side overlap in the images
-                gap = np.linalg.norm(races.position[:, None, :2] - races.position[owners][None, :, :2], axis=2)  # (R, R')
-                better = (q[owners][None, :] > q[:, None] + 0.05) & (gap > p.cover_radius_m)  # (R, R')
+                g = races.position[:, None, :2] - races.position[owners][None, :, :2]
+                better = (q[owners][None, :] > q[:, None] + 0.05) & ((g * g).sum(axis=2) > p.cover_radius_m ** 2)  # (R, R')
                 supported &= ~(inside & better[None]).any(axis=2)
             self._views = supported.sum(axis=0)
-            motion = self.fitness.explorer_fitness(scores, slice(E, None)).reshape(R, M).max(axis=1)
+            C = len(self.rig.ids)
+            motion = combine(scores.p_mov[:, E:].reshape(C, R, M).max(axis=2), scores.seen[:, E:].reshape(C, R, M).any(axis=2), False)
             # motion found by explorers close by also counts: the person set off again
             moving = explorers[explorer_fit >= p.birth_threshold, :2]
             if len(moving):
@@ -137,9 +141,8 @@ class TrackerCore:
             self._timers(t)
             races.inject(explorers, explorer_fit, p.cover_radius_m)
             self._last_scores = (scores, E)
-        claims = self._claims_now if R else None
+        claims = claims if R else None
         lost = self._deaths(t)
-        self._merge(t)
         born = self._births(t, explorers, explorer_fit, scores, claims)
         drift = None
         if len(races) and self._t_prev is not None and t > self._t_prev:
@@ -207,7 +210,7 @@ class TrackerCore:
         # top is where both end (colour alone for a still person)
         per_cam = np.maximum(self.fitness.race_support(s, slice(None)), np.where(s.seen, s.p_mov, 0.0))  # (C, R*K)
         fit = combine(per_cam, s.seen, self.fitness.drop_worst).reshape(R, K)
-        views = (per_cam >= 0.5).sum(axis=0).reshape(R, K)
+        views = (per_cam >= self.p.view_support).sum(axis=0).reshape(R, K)
         best = fit.max(axis=1, keepdims=True)
         ok = (fit >= self.floor + 0.5 * (best - self.floor)) & (views >= min(2, int(self.fitness.active.sum())))
         ok &= z[None] <= self.p.max_height_m
@@ -294,7 +297,19 @@ class TrackerCore:
         q = self.rig.P @ hom  # (C, 3, 8 R')
         z = np.maximum(q[:, 2], 1e-3)
         uv = np.stack([q[:, 0] / z, q[:, 1] / z], axis=-1).reshape(len(self.rig.ids), len(conf), 8, 2)
-        return np.concatenate([uv.min(axis=2), uv.max(axis=2)], axis=-1), np.array(conf)
+        return np.concatenate([uv.min(axis=2), uv.max(axis=2)], axis=-1), races.ids[conf]
+
+    def _current_claims(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """This step's claims, restricted to races still alive, owners as current race indices."""
+        if self._claims_now is None or not len(self.races):
+            return None
+        boxes, owner_ids = self._claims_now
+        ids = self.races.ids  # increasing: races are appended in order of birth
+        pos = np.clip(np.searchsorted(ids, owner_ids), 0, len(ids) - 1)
+        alive = ids[pos] == owner_ids
+        if not alive.any():
+            return None
+        return boxes[:, alive], pos[alive]
 
     def _explained(self, explorer: int, scores: Scores, claims: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
         """(C,) whether the explorer's projection in each camera falls on a confirmed race."""
@@ -315,15 +330,16 @@ class TrackerCore:
         there (the 'ghost' where the silhouettes of two tracked people cross).
         """
         p, races = self.p, self.races
-        n_seen = scores.seen[:, : len(explorers)].sum(axis=0)
-        need = min(p.birth_min_cameras, int(self.fitness.active.sum()))
-        good = (fit >= p.birth_threshold) & (n_seen >= max(1, need))
-        if not good.any() or len(races) >= p.max_races:
+        cand = np.flatnonzero(fit >= p.birth_threshold)
+        if not len(cand) or len(races) >= p.max_races:
             return []
-        cand = np.flatnonzero(good)
+        need = min(p.birth_min_cameras, int(self.fitness.active.sum()))
+        cand = cand[scores.seen[:, cand].sum(axis=0) >= max(1, need)]
+        if not len(cand):
+            return []
         if len(races):
-            d = np.linalg.norm(explorers[cand, None, :2] - races.positions()[None, :, :2], axis=2).min(axis=1)
-            cand = cand[d > p.cover_radius_m]
+            d = explorers[cand, None, :2] - races.positions()[None, :, :2]
+            cand = cand[(d * d).sum(axis=2).min(axis=1) > p.cover_radius_m ** 2]
             if not len(cand):
                 return []
         best = cand[np.argmax(fit[cand])]

@@ -125,7 +125,7 @@ class Races:
         """
         if not self.info or not len(explorers):
             return
-        cand = np.flatnonzero(fitness > self.fit.min())  # only explorers that could win a slot
+        cand = np.flatnonzero(fitness > max(float(self.fit.min()), 0.5))  # explorers that could win a slot and mean something
         if not len(cand):
             return
         diff = explorers[None, cand, :2] - self.position[:, None, :2]
