@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test venv bench clean
+.PHONY: demo test venv clean
 
 # deploy/install.sh is also the install step of the image (deploy/Dockerfile)
 $(STAMP): pyproject.toml
@@ -20,9 +20,6 @@ demo: $(STAMP)
 ## make test: every test (unit, process-level, browser); installs what it needs first
 test: $(STAMP)
 	$(PY) -m pytest -q
-
-bench: $(STAMP)
-	$(PY) -m bench
 
 clean:
 	rm -rf $(VENV) .pytest_cache var test-artifacts

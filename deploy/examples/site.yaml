@@ -85,3 +85,4 @@ escalation:
 
 notify:
   twilio_from: "+15005550006"
+  alarm_api_url: http://alarm:8300   # keypad acknowledgements go to the alarm service (its compose name)

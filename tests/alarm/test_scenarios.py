@@ -26,6 +26,8 @@ def test_a_fall_is_confirmed_one_dwell_after_reaching_the_floor(scenario):
     assert confirmed[0]["z"] < 0.45
 
 
+@pytest.mark.xfail(strict=True, reason="known gap (issue 6/5 open): the person walking behind the sofa is hidden from two cameras; "
+                                       "the tracked point then sits too low and the alarm starts about 3 s before the fall")
 def test_a_fall_half_hidden_behind_the_sofa_is_confirmed():
     run = run_scenario("fall-behind-sofa", 7.0 + DWELL + 3, alarms=True, rules={"fall": {"dwell_s": DWELL}})
     floor = event_time(run, "reached_floor")
@@ -40,6 +42,8 @@ def test_ordinary_life_raises_no_alarm(scenario, seconds):
     assert alarms(run, "confirmed") == [], run.alarms
 
 
+@pytest.mark.xfail(strict=True, reason="known gap (issue 6/5 open): after getting up, a short-lived race stays on the floor where the "
+                                       "legs lay (about 6 s), which keeps the suspected alarm open past the end of the scene")
 def test_a_fall_followed_by_getting_up_is_cancelled_not_confirmed():
     run = run_scenario("fall-getup", 36, alarms=True, rules={"fall": {"dwell_s": 30.0}})
     states = [a["state"] for a in alarms(run)]

@@ -184,8 +184,19 @@ def test_cli_refuses_an_unknown_room_and_exits_2(capsys, monkeypatch):
     assert "--rooms: no room 'kitchen'" in err and "living, bedroom" in err
 
 
-def test_cli_warns_when_notify_cannot_reach_the_alarm_service(capsys, monkeypatch):
+def test_cli_warns_when_notify_cannot_reach_the_alarm_service(tmp_path, capsys, monkeypatch):
     _, _, err = _generate(capsys, monkeypatch, "deploy/examples/site.yaml")
+    assert "notify.alarm_api_url" not in err  # the example sets it
+    data = example_data()
+    del data["notify"]["alarm_api_url"]
+    for room in data["rooms"]:
+        for cam in room["cameras"]:
+            if "file" in cam["calibration"]:
+                cam["calibration"]["file"] = str(EXAMPLE_DIR / cam["calibration"]["file"])
+    site = tmp_path / "site" / "site.yaml"
+    site.parent.mkdir()
+    site.write_text(yaml.safe_dump(data))
+    _, _, err = _generate(capsys, monkeypatch, str(site))
     assert "notify.alarm_api_url" in err and "http://alarm:8300" in err
 
 

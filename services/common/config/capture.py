@@ -36,7 +36,7 @@ class CaptureParams(Model):
         2.0, ge=0.0, description="At start and after a lighting change, the background is the per-pixel median of frames over this many seconds (0: the first frame, as in the paper)."
     )
     ghost_s: float = Field(
-        20.0, ge=0.0, description="A motion blob in which nothing has moved (no frame difference) for this long is absorbed into the background at once instead of at the next beta update: the ghost a person leaves where they stood when the background was learned. Pixels protected by protect_tracked stay. 0: only the paper's updates."
+        0.0, ge=0.0, description="A motion blob in which nothing has moved (no frame difference) for this long is absorbed into the background at once instead of at the next beta update: the ghost a person leaves where they stood when the background was learned. Pixels protected by protect_tracked stay. 0 (default): only the paper's updates (a still person who is absorbed early would leave a ghost when they get up)."
     )
     learned_ghost_s: float = Field(
         1.0, ge=0.0, description="Within 10 s of learning the background, what already differed from it then (someone near a camera while it learned) is absorbed after this long without change. 0: off."
