@@ -269,7 +269,10 @@ class TrackerCore:
         pos = races.positions()
         d = np.linalg.norm(pos[:, None, :2] - pos[None, :, :2], axis=2)
         ids = [r.id for r in races.info]
-        close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < p.merge_radius_m, 1)))}
+        # a body lying on the floor is up to 2 m long: two low races that close are one person
+        low = np.array([r.top is not None and r.top < p.lying_top_m for r in races.info])
+        radius = np.where(low[:, None] & low[None, :], p.lying_merge_radius_m, p.merge_radius_m)
+        close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < radius, 1)))}
         self._close_since = {k: self._close_since.get(k, t) for k in close}
         quality = {r.id: r.quality for r in races.info}
         # the race that has followed the person better (smoothed best fitness) stays; on a tie the older one

@@ -33,6 +33,8 @@ class TrackerParams(Model):
     drop_worst_camera: bool = Field(True, description="Leave out the worst camera of a point seen by three or more (robust to occlusion and one bad camera).")
     weight_power: float = Field(1.0, gt=0.0, description="Race position = mean of individuals weighted by fitness**power (paper: 1).")
     confirm_s: float = Field(0.3, ge=0.0, description="A new race is published as a track once it kept good fitness this long; unconfirmed races die this fast.")
+    lying_top_m: float = Field(0.6, gt=0.0, description="A race whose top is lower than this is someone lying down.")
+    lying_merge_radius_m: float = Field(1.2, gt=0.0, description="Two lying races closer than this (x-y) merge: one body on the floor.")
     merge_after_s: float = Field(1.0, ge=0.0, description="Races closer than merge_radius_m for this long merge (people crossing stay apart).")
     max_races: int = Field(8, ge=1, description="At most this many tracking races in a room.")
     iterations_per_frame: int = Field(1, ge=1, description="Iterations of the evolutive algorithm per set of masks.")
