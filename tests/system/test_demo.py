@@ -27,7 +27,10 @@ def test_demo_shows_the_fall_alarm_within_dwell_plus_5_s_and_stops_cleanly_on_ct
     # on the scenario clock (t = 0 when the first simulated camera played its first frame)
     assert float(m.group(1)) <= reached + dwell + 5.0, demo.output
     assert arrived - t0 <= reached + dwell + 5.0, demo.output
-    assert float(m.group(1)) >= reached + dwell - 1.0, "confirmed before the dwell was over"
+    # the dwell counts from the first sample below the floor threshold, which the falling torso
+    # crosses up to ~0.5 s before the simulator's "reached floor" (the end of the fall), and the
+    # demo's scenario clock is an estimate over cameras started up to ~0.5 s apart
+    assert float(m.group(1)) >= reached + dwell - 2.0, "confirmed before the dwell was over"
 
     demo.wait_line(rf"notification: NOTIFY Family \[alarm {re.escape(alarm_id)}/", 15, after=i - 1)
     alarms = demo.get("alarm", "/alarms?kind=fall").json()
