@@ -12,12 +12,26 @@ def site_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--site", required=True, metavar="SITE.yaml", help="site configuration file")
 
 
-def service_args(parser: argparse.ArgumentParser, service: str, database: str | None = None) -> None:
-    """``--host``, ``--port`` (and ``--data-dir`` for a service with a database) of a service command."""
+def service_args(parser: argparse.ArgumentParser, service: str, database: str | None = None, per: str | None = None) -> None:
+    """``--host``, ``--port`` (and ``--data-dir`` for a service with a database) of a service command;
+    ``per``: what the instance is one of (``camera``, ``room``), whose index offsets the port."""
+    offset = f" + the {per}'s index in the site" if per else ""
     parser.add_argument("--host", default=None, help=f"HTTP bind address (default: services.{service}.host of the site)")
-    parser.add_argument("--port", type=int, default=None, help=f"HTTP port (default: services.{service}.port of the site)")
+    parser.add_argument("--port", type=int, default=None, help=f"HTTP port (default: services.{service}.port of the site{offset})")
     if database:
         parser.add_argument("--data-dir", default=None, metavar="DIR", help=f"directory of {database} (default: storage.data_dir of the site)")
+
+
+def serve_or_exit(site_path: str, make) -> int:
+    """Build a service with ``make()`` and serve it; an unknown room or camera (KeyError from the
+    site) is a one-line message naming the site file, exit 2."""
+    try:
+        service = make()
+    except KeyError as exc:
+        print(f"{site_path}: {exc.args[0]}", file=sys.stderr)
+        return 2
+    service.serve()
+    return 0
 
 
 def load_site_or_exit(path: str) -> Site:

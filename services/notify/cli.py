@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from services.common.cli import load_site_or_exit, site_arg
+from services.common.cli import load_site_or_exit, service_args, site_arg
 
 
 def _run(args) -> int:
@@ -24,7 +24,5 @@ def _run(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("notify", help="SMS, voice calls and webhooks for alarms, with escalation and an outbox")
     site_arg(p)
-    p.add_argument("--host", default=None, help="HTTP bind address (default: services.notify.host)")
-    p.add_argument("--port", type=int, default=None, help="HTTP port (default: services.notify.port)")
-    p.add_argument("--data-dir", default=None, metavar="DIR", help="directory of outbox.db (default: storage.data_dir)")
+    service_args(p, "notify", "outbox.db")
     p.set_defaults(func=_run)

@@ -10,8 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..capture.sources import SourceError, open_source
 from ..common.config import Site
 from .pipeline import RoomPipeline
@@ -119,5 +117,3 @@ def evaluate_run(run_dir: str | Path, truth_path: str | Path, gate_m: float = 0.
     summary["alarms"] = read_jsonl(Path(run_dir) / "alarms.jsonl") if (Path(run_dir) / "alarms.jsonl").exists() else []
     return summary
 
-
-__all__ = ["replay", "evaluate_run", "read_jsonl", "np"]

@@ -5,7 +5,7 @@ import pytest
 from services.alarm.engine import AlarmEngine
 from services.alarm.lifecycle import TransitionError
 
-from .streams import CROUCHING, LYING, SITTING, STANDING, Frame, Person, fall, make_site, run, stream
+from .streams import CROUCHING, LYING, SITTING, STANDING, Person, fall, make_site, run, stream
 
 MID = (2.5, 1.5)  # the middle of the living room, outside every zone
 SOFA = (1.3, 3.4)  # inside the sofa rest zone

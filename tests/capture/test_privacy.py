@@ -6,7 +6,6 @@ import time
 import zlib
 
 import cv2
-import numpy as np
 import zenoh
 
 from helpers.inproc import wait_until
@@ -107,3 +106,20 @@ def test_capture_publishes_only_binary_masks_and_coarse_statistics(router, make_
             assert longest_list(header["body"]) <= 64  # counters and reasons, no arrays of pixels
     assert kinds.get("masks", 0) > 20 and kinds.get("camera-state", 0) >= 1 and kinds.get("status", 0) >= 1
     assert colour_frames > 5
+
+
+def test_the_debug_view_draws_masks_only_never_frame_pixels():
+    """/masks.png is built from a MaskFrame alone: black, white motion and flat race colours."""
+    import cv2
+    import numpy as np
+
+    from services.capture.service import render_masks
+    from services.common.schema import HIST_LEN, MaskFrame
+
+    rng = np.random.default_rng(0)
+    motion = rng.random((240, 320)) > 0.9
+    colour = {3: rng.random((240, 320)) > 0.8}
+    png = render_masks(MaskFrame("cam1", 0.0, 1, motion, np.zeros((6, 8, HIST_LEN), np.uint16), colour), {3: "#12ab34"})
+    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    colours = {tuple(int(c) for c in px) for px in np.unique(img.reshape(-1, 3), axis=0)}
+    assert colours <= {(0, 0, 0), (255, 255, 255), (0x34, 0xab, 0x12)}

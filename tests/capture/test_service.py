@@ -3,7 +3,6 @@ cameras that never answer, corrupt frames, bad URIs; a real Zenoh router."""
 import threading
 import time
 
-import numpy as np
 import pytest
 
 from capture.scenes import Person, Room

@@ -11,7 +11,6 @@ the service's own healthcheck command must exit 0 exactly when ``/readyz`` answe
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys

@@ -36,7 +36,7 @@ from types import SimpleNamespace
 
 import httpx
 from fastapi import FastAPI, Request
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import JSONResponse
 
 from .inproc import ServerThread
 from .procs import free_port

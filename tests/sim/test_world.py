@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from services.sim.scenario import library, load_scenario
+from services.sim.scenario import library
 from services.sim.world import Simulation
 
 from conftest import living_room

@@ -1,7 +1,6 @@
 """Tracker behaviour on short simulated scenes (4 cameras, 320x240): the real capture and
 tracker cores, in process.  The long accuracy runs are benchmarks (bench/bench_tracker.py)."""
 import numpy as np
-import pytest
 
 from helpers.simrun import run_scenario
 

@@ -7,7 +7,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..camera import Camera, CalibrationError
+from ..camera import Camera
 from .base import Model
 from .capture import CaptureParams
 from .notify import Contact, Escalation, NotifyConfig
