@@ -1,0 +1,1 @@
+"""Benchmarks (run as scripts: ``.venv/bin/python bench/bench_*.py``) and the baselines they compare with."""
