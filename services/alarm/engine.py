@@ -19,6 +19,11 @@ from .rules import FallDetector, ZoneMap
 from .windows import TimeWindow
 
 
+# a track that carries a fall alarm on must have been reported this recently (the tracker reports
+# every iteration; a race merged into another one just stops being reported)
+HEIR_FRESH_S = 1.0
+
+
 @dataclass
 class TrackWatch:
     """What the engine follows about one live track."""
@@ -80,6 +85,8 @@ class AlarmEngine:
         for tr in tracks:
             out += self._sample(rs, room, t, tr)
         for tr in lost:
+            if tr.merged_into is not None and self._merged(rs, tr):
+                continue
             w = rs.watches.get(tr.id)
             if w is None:  # died before we saw it alive: its last state is its only sample
                 out += self._sample(rs, room, t, tr)
@@ -169,7 +176,7 @@ class AlarmEngine:
         if alarm is not None:
             alarm.x, alarm.y, alarm.z = det.where
             withdrawn = det.withdrawn and alarm.state == "suspected"
-            if (withdrawn or det.up_for(t) >= self.rule.getup_s) and not self._hand_over(rs, w, alarm):
+            if (withdrawn or det.up_for(t) >= self.rule.getup_s) and not self._hand_over(rs, t, w, alarm):
                 if withdrawn:
                     out.append(self._close(alarm.alarm_id, t, "cancelled", "the fast descent did not end on the floor"))
                 else:
@@ -197,15 +204,44 @@ class AlarmEngine:
                 and math.dist((a.x, a.y), (x, y)) <= radius]
         return min(near, key=lambda a: math.dist((a.x, a.y), (x, y)), default=None)
 
-    def _hand_over(self, rs: RoomState, w: TrackWatch, alarm: Alarm) -> bool:
-        """The alarm's track is up or gone: does another track still lie there? Then it carries the alarm on."""
+    def _hand_over(self, rs: RoomState, t: float, w: TrackWatch, alarm: Alarm) -> bool:
+        """The alarm's track is up or gone: does another track still lie there? Then it carries the alarm on.
+
+        Only a track reported within the last ``HEIR_FRESH_S`` counts: one that has gone silent
+        (merged into the person who just got up, say) is no evidence that anybody still lies there.
+        """
+        fresh = min(HEIR_FRESH_S, self.rule.track_timeout_s)
         heirs = [o for o in rs.watches.values() if o is not w and o.fall is None and o.detector.low
+                 and t - o.last_t <= fresh
                  and math.dist(o.detector.position[:2], (alarm.x, alarm.y)) <= self.rule.merge_radius_m]
         if not heirs:
             return False
         heir = min(heirs, key=lambda o: math.dist(o.detector.position[:2], (alarm.x, alarm.y)))
         heir.fall, heir.merged, w.fall = alarm.alarm_id, None, None
         alarm.track_id, alarm.lost_at = heir.track_id, None
+        return True
+
+    def _merged(self, rs: RoomState, tr: Track) -> bool:
+        """A track merged into another one on the same person: that one carries on what it carried.
+
+        False (the track is then treated as lost, as before) when the one it merged into is not
+        known here, or already carries a fall alarm of its own, or carries away a fall alarm while
+        it is up: a standing person (a helper kneeling by the fallen one) must not cancel it.
+        """
+        w, heir = rs.watches.get(tr.id), rs.watches.get(tr.merged_into)
+        if heir is None:
+            return False
+        if w is None:
+            return True
+        alarm = self.alarms.get(w.fall) if w.fall else None
+        if alarm is not None and (heir.fall is not None or not heir.detector.low):
+            return False
+        rs.watches.pop(tr.id)
+        if alarm is not None:
+            heir.fall, heir.merged = alarm.alarm_id, None
+            alarm.track_id, alarm.lost_at = heir.track_id, None
+        elif w.merged and heir.fall is None and heir.merged is None:
+            heir.merged = w.merged
         return True
 
     def _open_fall(self, room: str, t: float, w: TrackWatch, started: float, reason: str, lost: bool = False) -> AlarmChange:
@@ -220,7 +256,7 @@ class AlarmEngine:
         rs.watches.pop(w.track_id, None)
         if w.fall and w.fall in self.alarms:
             alarm = self.alarms[w.fall]
-            if not self._hand_over(rs, w, alarm):
+            if not self._hand_over(rs, t, w, alarm):
                 alarm.lost_at = t
             return []
         det = w.detector

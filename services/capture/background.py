@@ -83,6 +83,10 @@ class PaperBackground(MotionDetector):
         self._last_moving: np.ndarray | None = None  # (H, W) float32: last time a pixel differed from the previous frame
         self._next_ghost_check = 0.0
         self._learned_ghosts: np.ndarray | None = None  # what differed from the background when it was learned
+        # pixels absorbed early (ghost healing) and the background they had before: when that
+        # shows again, still, the absorbed thing has gone and the pixel gets it back
+        self._absorbed: np.ndarray | None = None
+        self._prior: np.ndarray | None = None
 
     @property
     def background(self) -> np.ndarray | None:
@@ -94,8 +98,10 @@ class PaperBackground(MotionDetector):
 
     def reset(self) -> None:
         self.background = self.previous = None
+        self._absorbed = self._prior = None
 
     def _relearn(self, image: np.ndarray, t: float) -> None:
+        self._absorbed = self._prior = None
         self.background = image.copy()
         self.previous = image.copy()
         self.last_update = t
@@ -168,9 +174,10 @@ class PaperBackground(MotionDetector):
         elif t - self.last_update >= self.p.beta_s:
             self._update(image, t, mask, frame_moving, protect)
             updated = True
-        elif (self.p.ghost_s > 0 or self._learned_ghosts is not None) and t >= self._next_ghost_check:
+        elif (self.p.ghost_s > 0 or self._learned_ghosts is not None or self._absorbed is not None) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
-            if self._absorb_ghosts(image, t, mask, protect):
+            changed = self._restore_absorbed(image, t)
+            if self._absorb_ghosts(image, t, mask, protect) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
         return Motion(mask.view(bool), updated=updated)
@@ -182,6 +189,7 @@ class PaperBackground(MotionDetector):
         self.background = new
         self.last_update = t
         self.updates += 1
+        self._absorbed = self._prior = None  # the paper's update takes over from here
 
 
     def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None) -> bool:
@@ -201,9 +209,36 @@ class PaperBackground(MotionDetector):
         if not still.any():
             return False
         bg = self.background.copy()
+        if self._absorbed is None:
+            self._absorbed, self._prior = np.zeros(still.shape, bool), bg.copy()
+        first = still & ~self._absorbed  # the prior is the background before the *first* absorption
+        np.copyto(self._prior, bg, where=first[:, :, None] if bg.ndim == 3 else first)
+        self._absorbed |= still
         np.copyto(bg, image, where=still[:, :, None] if bg.ndim == 3 else still)
         self.background = bg
         self.ghosts_absorbed += 1
+        return True
+
+    def _restore_absorbed(self, image: np.ndarray, t: float) -> bool:
+        """Absorbed pixels whose earlier background shows again, unchanged for the ghost time, get it back.
+
+        Healing a ghost takes into the background whatever is still in it, and that may be a
+        person: someone standing still where a start-up ghost was, or the legs of someone who
+        fell there.  When they go, the floor or wall behind them (the earlier background) shows
+        again; without this they would leave a ghost of their own until the next beta update.
+        """
+        if self._absorbed is None:
+            return False
+        wait = max(self.p.learned_ghost_s, self.p.ghost_s)
+        back = self._absorbed & ~self._moving(image, self._prior).view(bool) & (self._last_moving < t - wait)
+        if not back.any():
+            return False
+        bg = self.background.copy()
+        np.copyto(bg, self._prior, where=back[:, :, None] if bg.ndim == 3 else back)
+        self.background = bg
+        self._absorbed &= ~back
+        if not self._absorbed.any():
+            self._absorbed = self._prior = None
         return True
 
     @staticmethod

@@ -221,9 +221,12 @@ class Track:
     colour: str = "#808080"  # learned colour for display, "#rrggbb"
     age_s: float = 0.0
     cameras: list[str] = field(default_factory=list)
+    merged_into: int | None = None  # lost tracks only: the track it merged into (the same person)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
+        if d["merged_into"] is None:
+            del d["merged_into"]
         for k in ("x", "y", "z", "vx", "vy", "vz", "fitness", "age_s"):
             d[k] = round(float(d[k]), 4)
         return d
@@ -242,7 +245,9 @@ class Tracks(Message):
     """tracker -> alarm (``.../<room>/tracks``), every iteration.
 
     ``lost`` lists the tracks that died in this iteration with their last state, so the alarm
-    service can keep a fall alarm running for a person lost near the floor.
+    service can keep a fall alarm running for a person lost near the floor; a track that merged
+    into another one (two races on one person) is lost with ``merged_into`` set to the one that
+    goes on following that person.
     """
 
     KIND: ClassVar[str] = "tracks"

@@ -62,6 +62,7 @@ class TrackerCore:
         self._dt_step = 0.0
         self._views = np.zeros(0, int)
         self._claims_now = None
+        self._claims_cache = None
 
     # ------------------------------------------------------------------ step
     def step(self, t: float, frames: dict[str, MaskFrame | None]) -> TrackerOutput:
@@ -89,7 +90,7 @@ class TrackerCore:
             l, b = self._iterate(t)
             lost += l
             born += b
-        self._merge(t)
+        lost += self._merge(t)
         self._dt_step = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
         self._per_step(t)
@@ -102,8 +103,7 @@ class TrackerCore:
         explorers = self.explorers.generate(self.rng)
         E, R, M = len(explorers), len(races), races.size
         points = np.concatenate([explorers, races.pop.reshape(-1, 3)])
-        race_of = np.concatenate([np.full(E, -1, np.int64), np.repeat(races.ids, M)])
-        scores = self.fitness.evaluate(points, race_of)
+        scores = self.fitness.evaluate(points, races.individual_ids(), colour_from=E)
         explorer_fit = self.fitness.explorer_fitness(scores, slice(0, E))
         claims = None
         if R:
@@ -116,7 +116,7 @@ class TrackerCore:
             claims = self._current_claims()
             if claims is not None and len(claims[1]) > 0 and R > 1:
                 boxes, owners = claims
-                uv = scores.uv[:, E + np.arange(R) * M + best].astype(float)[:, :, None, :]  # (C, R, 1, 2)
+                uv = scores.uv(E + np.arange(R) * M + best)[:, :, None, :]  # (C, R, 1, 2)
                 inside = (uv >= boxes[:, None, :, :2]).all(axis=-1) & (uv <= boxes[:, None, :, 2:]).all(axis=-1)  # (C, R, R')
                 q = np.array([r.quality for r in races.info])
                 # only a race elsewhere explains another's motion: people side by side overlap in the images
@@ -249,7 +249,7 @@ class TrackerCore:
 
     def _deaths(self, t: float) -> list[Track]:
         races, p = self.races, self.p
-        if not len(races):
+        if not len(races) or all(r.low_since is None for r in races.info):
             return []
         keep = np.array([
             r.low_since is None or t - r.low_since < (p.death_after_s if r.confirmed else p.confirm_s)
@@ -259,13 +259,14 @@ class TrackerCore:
         gone = races.remove(keep)
         return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
 
-    def _merge(self, t: float) -> None:
+    def _merge(self, t: float) -> list[Track]:
         """Two races on one person merge once they stay close for a while; the one with the lower
-        smoothed fitness goes (the older one on a tie)."""
+        smoothed fitness goes (the older one on a tie).  Returns the tracks that went, each with
+        ``merged_into`` the race that stays."""
         races, p = self.races, self.p
         if len(races) < 2:
             self._close_since.clear()
-            return
+            return []
         pos = races.positions()
         d = np.linalg.norm(pos[:, None, :2] - pos[None, :, :2], axis=2)
         ids = [r.id for r in races.info]
@@ -276,11 +277,29 @@ class TrackerCore:
         self._close_since = {k: self._close_since.get(k, t) for k in close}
         quality = {r.id: r.quality for r in races.info}
         # the race that has followed the person better (smoothed best fitness) stays; on a tie the older one
-        drop = {(a if (quality[a], -a) < (quality[b], -b) else b)
-                for (a, b), since in self._close_since.items() if t - since >= p.merge_after_s}
-        if drop:
-            races.remove(np.array([r.id not in drop for r in races.info]))
-            self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & drop)}
+        into: dict[int, int] = {}  # dropped race -> the one it merges into
+        for (a, b), since in self._close_since.items():
+            if t - since >= p.merge_after_s:
+                gone, stays = (a, b) if (quality[a], -a) < (quality[b], -b) else (b, a)
+                into.setdefault(gone, stays)
+        if not into:
+            return []
+        for gone in list(into):  # a chain (a into b, b into c): a goes on in c
+            seen = {gone}
+            while into[gone] in into and into[gone] not in seen:
+                seen.add(into[gone])
+                into[gone] = into[into[gone]]
+        keep = np.array([r.id not in into for r in races.info])
+        last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
+        gone = races.remove(keep)
+        self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & set(into))}
+        out = []
+        for r in gone:
+            if r.confirmed:
+                tr = self._track(r, t, *last[r.id])
+                tr.merged_into = into[r.id]
+                out.append(tr)
+        return out
 
     def _claims(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Per camera, the image box each confirmed race's person occupies: (C, R', 4) with
@@ -306,20 +325,23 @@ class TrackerCore:
         """This step's claims, restricted to races still alive, owners as current race indices."""
         if self._claims_now is None or not len(self.races):
             return None
-        boxes, owner_ids = self._claims_now
         ids = self.races.ids  # increasing: races are appended in order of birth
-        pos = np.clip(np.searchsorted(ids, owner_ids), 0, len(ids) - 1)
+        key = (id(self._claims_now), id(ids))
+        if self._claims_cache is not None and self._claims_cache[0] == key:
+            return self._claims_cache[1]
+        boxes, owner_ids = self._claims_now
+        pos = np.minimum(np.searchsorted(ids, owner_ids), len(ids) - 1)
         alive = ids[pos] == owner_ids
-        if not alive.any():
-            return None
-        return boxes[:, alive], pos[alive]
+        out = (boxes[:, alive], pos[alive]) if alive.any() else None
+        self._claims_cache = (key, out, ids, self._claims_now)  # the objects stay alive while cached
+        return out
 
     def _explained(self, explorer: int, scores: Scores, claims: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
         """(C,) whether the explorer's projection in each camera falls on a confirmed race."""
         if claims is None:
             return np.zeros(len(self.rig.ids), bool)
         claims = claims[0]
-        uv = scores.uv[:, explorer].astype(float)[:, None, :]  # (C, 1, 2)
+        uv = scores.uv([explorer])  # (C, 1, 2)
         inside = (uv >= claims[..., :2]).all(axis=-1) & (uv <= claims[..., 2:]).all(axis=-1)
         return inside.any(axis=1)
 

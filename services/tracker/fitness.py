@@ -33,13 +33,23 @@ from ..common.camera import Camera
 
 @dataclass
 class Scores:
-    """Per-camera results for N individuals: (C, N) arrays, and ideal-image pixels (C, N, 2)."""
+    """Per-camera results for N individuals: (C, N) arrays, and ideal-image pixels u, v (C, N).
+
+    ``p_col``/``has_colour`` cover only the individuals from ``colour_from`` on (tracking races;
+    explorers have no colour): (C, N - colour_from).
+    """
 
     p_mov: np.ndarray
     p_col: np.ndarray | None
     has_colour: np.ndarray | None
     seen: np.ndarray
-    uv: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    colour_from: int = 0
+
+    def uv(self, cols) -> np.ndarray:
+        """Ideal-image pixels of the individuals ``cols`` as floats: (C, len(cols), 2)."""
+        return np.stack([self.u[:, cols], self.v[:, cols]], axis=-1).astype(float)
 
 
 class CameraRig:
@@ -52,6 +62,7 @@ class CameraRig:
         self.cameras = [cameras[i] for i in self.ids]
         self.P = np.stack([c.K @ np.column_stack([c.R, c.tvec]) for c in self.cameras])  # (C, 3, 4)
         self.size = np.array([[c.width, c.height] for c in self.cameras])  # (C, 2)
+        self.usize = self.size.astype(np.uint64)
         self.ideal = [Camera(c.K, np.zeros(0), c.rvec, c.tvec, c.width, c.height) for c in self.cameras]
         self._maps = []
         for c in self.cameras:
@@ -78,8 +89,10 @@ class CameraRig:
         zs = np.where(front, z, 1.0)
         u = np.rint(q[:, 0] / zs)
         v = np.rint(q[:, 1] / zs)
-        inside = front & (u >= 0) & (v >= 0) & (u < self.size[:, 0:1]) & (v < self.size[:, 1:2])
-        return u.astype(np.int64), v.astype(np.int64), inside
+        u, v = u.astype(np.int64), v.astype(np.int64)
+        # one unsigned comparison per axis: negative pixels wrap round to huge values
+        inside = front & (u.view(np.uint64) < self.usize[:, 0:1]) & (v.view(np.uint64) < self.usize[:, 1:2])
+        return u, v, inside
 
     def project_image(self, c: int, points: np.ndarray) -> np.ndarray:
         """Pixels in the camera's real (distorted) image, for what capture reads (ROIs, cells)."""
@@ -151,25 +164,26 @@ class FitnessModel:
         self.active = np.array([m is not None for m in motion])
         self.integrals.update(motion, colour)
 
-    def evaluate(self, points: np.ndarray, race: np.ndarray | None = None) -> Scores:
-        """points: (N, 3); race: (N,) race id per individual, -1 for explorers (motion only)."""
+    def evaluate(self, points: np.ndarray, race: np.ndarray | None = None, colour_from: int = 0) -> Scores:
+        """points: (N, 3); race: (N - colour_from,) race id of the individuals from ``colour_from``
+        on, which get colour as well as motion (the first ``colour_from`` are explorers: motion only)."""
         u, v, inside = self.rig.project(points)
         ig = self.integrals
         seen = inside & self.active[:, None] & (ig.offset[:, 0:1] >= 0)
         if not seen.any():  # no camera has a mask (all offline or settling)
             zero = np.zeros(seen.shape)
-            return Scores(zero + 1.0 / self.area, None, None, seen, np.stack([u, v], axis=-1))
+            return Scores(zero + 1.0 / self.area, None, None, seen, u, v, colour_from)
         pix = np.where(seen, v * ig.stride + u, 0)
         k = ig.counts(pix, np.where(seen, ig.offset[:, 0:1], 0))
         p_mov = np.maximum(1, k) / self.area  # eq. 2
         p_col = has_colour = None
         if race is not None and ig.layers:
             layer = ig.layer_of(np.asarray(race, np.int64))
-            off = np.where(layer >= 0, ig.offset[:, np.maximum(layer, 0)], -1)  # (C, N)
-            has_colour = seen & (off >= 0)
-            c = ig.counts(np.where(has_colour, pix, 0), np.where(has_colour, off, 0))
+            off = np.where(layer >= 0, ig.offset[:, np.maximum(layer, 0)], -1)  # (C, N - colour_from)
+            has_colour = seen[:, colour_from:] & (off >= 0)
+            c = ig.counts(np.where(has_colour, pix[:, colour_from:], 0), np.where(has_colour, off, 0))
             p_col = np.maximum(1, c) / self.area  # eq. 5
-        return Scores(p_mov, p_col, has_colour, seen, np.stack([u, v], axis=-1))
+        return Scores(p_mov, p_col, has_colour, seen, u, v, colour_from)
 
     def explorer_fitness(self, s: Scores, sl: slice) -> np.ndarray:
         """Eq. 1 averaged over the cameras that see each explorer."""
@@ -179,7 +193,14 @@ class FitnessModel:
         """(C, N) per-camera eq. 4; a camera without a colour mask for the race (greyscale camera,
         model not applied yet) votes with motion alone; 0 where the camera does not see it."""
         p_mov = s.p_mov[:, sl]
-        per_cam = p_mov if s.p_col is None else np.where(s.has_colour[:, sl], 0.5 * (p_mov + s.p_col[:, sl]), p_mov)
+        if s.p_col is None:
+            per_cam = p_mov
+        else:
+            start = 0 if sl.start is None else sl.start
+            if start < s.colour_from:
+                raise ValueError(f"race support asked from individual {start}, colour starts at {s.colour_from}")
+            cs = slice(start - s.colour_from, None if sl.stop is None else sl.stop - s.colour_from)
+            per_cam = np.where(s.has_colour[:, cs], 0.5 * (p_mov + s.p_col[:, cs]), p_mov)
         return np.where(s.seen[:, sl], per_cam, 0.0)
 
     def race_fitness(self, s: Scores, sl: slice) -> np.ndarray:

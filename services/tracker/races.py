@@ -47,13 +47,27 @@ class Races:
         self.velocity = np.zeros((0, 3))  # (R, 3) smoothed, m/s
         self._last_t: float | None = None
         self._next_id = 1
+        self._ids: np.ndarray | None = None
+        self._individual_ids: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.info)
 
     @property
     def ids(self) -> np.ndarray:
-        return np.array([r.id for r in self.info], np.int64)
+        """(R,) race ids, increasing (races are appended in order of birth)."""
+        if self._ids is None:
+            self._ids = np.array([r.id for r in self.info], np.int64)
+        return self._ids
+
+    def individual_ids(self) -> np.ndarray:
+        """(R * M,) the race id of every individual of the flattened population."""
+        if self._individual_ids is None:
+            self._individual_ids = np.repeat(self.ids, self.size)
+        return self._individual_ids
+
+    def _changed(self) -> None:
+        self._ids = self._individual_ids = None
 
     def positions(self) -> np.ndarray:
         return self.position
@@ -72,6 +86,7 @@ class Races:
         self.position = np.concatenate([self.position, seeds[:1]])
         self.velocity = np.concatenate([self.velocity, np.zeros((1, 3))])
         self.info.append(info)
+        self._changed()
         return info
 
     def remove(self, keep: np.ndarray) -> list[RaceInfo]:
@@ -80,6 +95,7 @@ class Races:
         self.pop, self.fit = self.pop[keep], self.fit[keep]
         self.position, self.velocity = self.position[keep], self.velocity[keep]
         self.info = [r for r, k in zip(self.info, keep) if k]
+        self._changed()
         return gone
 
     def update_positions(self, t: float, floor: float, power: float = 1.0) -> None:
@@ -155,7 +171,7 @@ class Races:
             return
         n_elite = max(1, int(round(M * elite_fraction)))
         n_child = M - n_elite
-        elite_idx = np.argsort(-self.fit, axis=1)[:, :n_elite]
+        elite_idx = np.argpartition(-self.fit, n_elite - 1, axis=1)[:, :n_elite] if n_elite < M else np.broadcast_to(np.arange(M), (R, M))
         rows = np.arange(R)[:, None]
         elite = self.pop[rows, elite_idx]  # (R, E, 3)
         elite_fit = self.fit[rows, elite_idx]

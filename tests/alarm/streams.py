@@ -59,6 +59,8 @@ class Person:
     born: float = 0.0
     dies: float | None = None
     moves: list[tuple[float, float, float]] = field(default_factory=list)  # (t, x, y) knots, overriding xy
+    merged_into: int | None = None  # it dies merged into this track (reported lost with merged_into)
+    silent: bool = False  # it just stops being reported when it dies (no lost report)
 
     def at(self, t: float, rng: np.random.Generator) -> Track:
         ks, zs = zip(*self.heights)
@@ -79,8 +81,10 @@ def stream(people: list[Person], until: float, seed: int = 0, hz: float = HZ) ->
             if t < p.born:
                 continue
             if p.dies is not None and t >= p.dies:
-                if t - 1.0 / hz < p.dies:  # the iteration in which it died
-                    f.lost.append(p.at(p.dies, rng))
+                if t - 1.0 / hz < p.dies and not p.silent:  # the iteration in which it died
+                    tr = p.at(p.dies, rng)
+                    tr.merged_into = p.merged_into
+                    f.lost.append(tr)
                 continue
             f.tracks.append(p.at(float(t), rng))
         frames.append(f)

@@ -266,3 +266,33 @@ def test_two_people_falling_far_apart_give_two_alarms(engine):
     changes = run(engine, stream(people, until=40.0))
     assert sorted(states(changes)) == ["confirmed", "confirmed", "suspected", "suspected"]
     assert {c.track_id for c in changes if c.state == "confirmed"} == {1, 2}
+
+
+def test_a_lying_track_merged_into_another_lying_one_hands_it_the_alarm(engine):
+    # two races on the fallen person; the one with the alarm merges into the other, which then gets up
+    people = [Person(1, (2.6, 2.0), fall(at=2.0), dies=8.0, merged_into=2),
+              Person(2, (2.9, 2.0), fall(at=2.0, up_at=12.0), born=3.0)]
+    changes = run(engine, stream(people, until=40.0))
+    assert states(changes) == ["suspected", "cancelled"], changes
+    assert changes[-1].track_id == 2 and 14.0 <= changes[-1].t <= 16.5
+
+
+def test_a_lying_track_merged_into_a_standing_one_keeps_the_alarm(engine):
+    # a helper kneels by the fallen person and their races merge: the standing one must not cancel it
+    people = [Person(1, (2.6, 2.0), fall(at=2.0), dies=8.0, merged_into=2),
+              Person(2, (2.8, 2.0), [(0.0, STANDING)], born=4.0)]
+    changes = run(engine, stream(people, until=40.0))
+    assert states(changes) == ["suspected", "confirmed"], changes
+
+
+def test_a_track_that_went_silent_does_not_inherit_the_alarm_of_one_getting_up(engine):
+    # a short-lived race where the legs lay stops being reported (merged, say) just before the
+    # person's own track counts as up: it is no evidence that anybody still lies there
+    people = [Person(1, (2.0, 2.0), fall(at=2.0, up_at=12.0)),
+              Person(2, (2.9, 2.0), [(0.0, LYING)], born=10.0, dies=13.5, silent=True)]
+    changes = run(engine, stream(people, until=40.0))
+    first = changes[0].alarm_id
+    assert states(changes, first) == ["suspected", "cancelled"], changes
+    assert [c.track_id for c in changes if c.alarm_id == first] == [1, 1]
+    # the silent track itself is, once it times out, a track lost near the floor: an alarm of its own
+    assert [(c.track_id, c.state) for c in changes if c.alarm_id != first][:1] == [(2, "suspected")]

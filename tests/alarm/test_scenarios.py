@@ -42,8 +42,6 @@ def test_ordinary_life_raises_no_alarm(scenario, seconds):
     assert alarms(run, "confirmed") == [], run.alarms
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (issue 6/5 open): after getting up, a short-lived race stays on the floor where the "
-                                       "legs lay (about 6 s), which keeps the suspected alarm open past the end of the scene")
 def test_a_fall_followed_by_getting_up_is_cancelled_not_confirmed():
     run = run_scenario("fall-getup", 36, alarms=True, rules={"fall": {"dwell_s": 30.0}})
     states = [a["state"] for a in alarms(run)]

@@ -119,3 +119,23 @@ def test_a_still_blob_is_absorbed_after_ghost_s_unless_protected():
     assert cover_plain[15 + int(2 * FPS)] > 0.9  # still seen 2 s after sitting down
     assert cover_plain[15 + int(4.5 * FPS)] < 0.05  # absorbed once still for ghost_s
     assert min(cover_kept[i] for i in range(15 + int(4.5 * FPS), 120)) > 0.9
+
+
+def test_an_absorbed_still_person_who_leaves_gets_the_earlier_background_back():
+    """Start-up ghost healing absorbs whatever is still where the just-learned background differed,
+    and that can be a person standing there (or, later, the legs of someone who fell there).  When
+    they go, long after the healing window, the wall and floor they hid come back at once: no
+    ghost of theirs until the next beta update (4 min)."""
+    room = Room()
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0))
+    person_px = room.render([Person(x=80, y=215)])[1] > 0
+    # walks in at the end of the bootstrap (so is not in the median), stands still, leaves at 14 s
+    at = lambda i: [Person(x=80 - 4 * (28 - i), y=215)] if i < 28 else ([Person(x=80, y=215)] if i < 210 else [])  # noqa: E731
+    cover = {}
+    for i in range(210 + int(5 * FPS)):
+        img, _ = room.render(at(i))
+        cover[i] = (det.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
+    assert cover[100] < 0.05  # absorbed: still where the learned background differed
+    assert cover[211] > 0.5  # just gone: the absorbed person differs from the frame (a ghost)
+    assert max(cover[i] for i in range(210 + int(2.5 * FPS), 210 + int(5 * FPS))) < 0.02  # healed at once
+    assert det.updates == 0

@@ -44,6 +44,9 @@ def test_track_and_alarm_messages_validate_content():
     assert msg.track_list() == [t]
     with pytest.raises(DecodeError, match="finite number"):
         decode(encode(Tracks(room="r", tracks=[{"id": 1, "x": "a", "y": 0, "z": 0}])))
+    merged = Track(4, 1.1, 2.0, 0.1, merged_into=3)
+    msg = decode(encode(Tracks(room="living", tracks=[t.to_dict()], lost=[merged.to_dict()])), Tracks)
+    assert msg.lost_list() == [merged] and "merged_into" not in t.to_dict()  # only lost tracks that merged carry it
     with pytest.raises(DecodeError, match="state 'weird'"):
         decode(encode(AlarmEvent(alarm_id="a1", state="weird")))
     with pytest.raises(DecodeError, match="state 'sleepy'"):

@@ -30,7 +30,7 @@ def test_box_counts_from_integral_images_equal_direct_counts(n):
     s = fm.evaluate(pts)
     for c in range(2):
         for i in np.flatnonzero(s.seen[c])[:100]:
-            u, v = s.uv[c, i]
+            u, v = s.u[c, i], s.v[c, i]
             k = brute_force_count(masks[c], u, v, n)
             assert s.p_mov[c, i] == pytest.approx(max(1, k) / (n * n))  # eq. 2
 
@@ -73,6 +73,27 @@ def test_colour_votes_only_where_a_race_has_a_mask_and_fitness_is_eq_4():
     assert fit[0] == pytest.approx((0.5 * (1 / 25 + 1) + 1.0) / 2)
     # race 3 has no colour model: motion only
     assert fit[1] == pytest.approx((1 / 25 + 1.0) / 2)
+
+
+def test_explorers_ahead_of_the_races_get_motion_only_and_races_the_same_support():
+    """Evaluating explorers and races in one batch (colour from the first race individual on)
+    gives the races exactly the support they get evaluated alone."""
+    r = rig()
+    rng = np.random.default_rng(3)
+    motion = [rng.random((240, 320)) > 0.6 for _ in r.ids]
+    colour = {7: [rng.random((240, 320)) > 0.5, None]}
+    fm = FitnessModel(r, 5, drop_worst=False)
+    fm.set_masks(motion, colour)
+    explorers = rng.uniform([0, 0, 0], [5, 4, 2.5], (30, 3))
+    members = rng.uniform([1, 1, 0], [4, 3, 2], (20, 3))
+    race = np.repeat([7, 3], 10)
+    both = fm.evaluate(np.concatenate([explorers, members]), race, colour_from=30)
+    alone = fm.evaluate(members, race)
+    assert np.array_equal(fm.race_support(both, slice(30, None)), fm.race_support(alone, slice(None)))
+    assert np.array_equal(both.p_mov[:, :30], fm.evaluate(explorers).p_mov)
+    assert both.p_col.shape == (2, 20)
+    with pytest.raises(ValueError, match="colour starts at 30"):
+        fm.race_support(both, slice(0, None))
 
 
 def test_combine_averages_seeing_cameras_and_drops_the_worst_of_four():

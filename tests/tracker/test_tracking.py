@@ -70,3 +70,22 @@ def test_a_still_person_stays_tracked_after_the_background_absorbed_them():
     assert all(len(tr) == 1 for _, tr in sitting), "the sitting person must be tracked in every frame"
     ids = {tr[0]["id"] for _, tr in sitting}
     assert len(ids) == 1
+
+
+def test_a_race_that_merges_into_another_is_reported_lost_with_the_one_it_merged_into():
+    """A second race on a lying body merges into the first: the alarm service must learn that it
+    is the same person (not a track lost near the floor), so the tracker says which one goes on."""
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("fall-forward", seed=0)
+    site = site_for_simulation(sim)
+    pipe = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False)
+    lost = []
+    for i in range(int(14 * sim.fps)):
+        out = pipe.step(sim.time(i), {c: sim.render(c, i).image for c in sim.camera_ids}).tracker
+        alive = {tr.id for tr in out.tracks}
+        lost += [(tr.id, tr.merged_into, tr.merged_into in alive) for tr in out.lost]
+    assert lost, "expected the extra races on the lying body to merge"
+    assert all(into is not None and into_alive for _, into, into_alive in lost), lost
