@@ -71,7 +71,7 @@ class _Cam:
         d[:n] = cam.dist[:n]
         if cam.dist.size > 5 and np.any(cam.dist[5:]):
             raise ValueError(f"camera {cid}: the loop baseline projects with the 5-coefficient distortion model "
-                             f"(k1, k2, p1, p2, k3); this calibration has {cam.dist.size} non-zero-tailed coefficients")
+                             f"(k1, k2, p1, p2, k3); this calibration has {cam.dist.size} coefficients, non-zero beyond the fifth")
         self.id = cid
         self.camera = cam
         self.k1, self.k2, self.p1, self.p2, self.k3 = (float(v) for v in d)

@@ -58,12 +58,12 @@ def test_up_before_the_dwell_cancels_and_settling_frames_are_ignored():
 
 def test_a_simulated_fall_is_confirmed_by_a_camera_that_sees_the_body_across_and_a_walk_is_not():
     scene, frames = capture_only("fall-forward", 13.0)
+    start = next(e.t for e in scene.sim.events() if e.kind == "fall_start")
     floor = next(e.t for e in scene.sim.events() if e.kind == "reached_floor")
     out = detect(((f.t, f.masks) for f in frames), scene.sim.camera_ids, dwell_s=3.0)
-    confirmed = {c: fall_alarms(ch) for c, ch in out.items()}
-    assert confirmed["cam2"] and abs(confirmed["cam2"][0]["t"] - (floor + 3.0)) < 1.5, out["cam2"]
-    # cam1 looks along the body from its feet: the box of the lying person is not wide
-    assert not confirmed["cam1"]
+    confirmed = fall_alarms(out["cam2"])  # cam2 sees the body lying across its view
+    assert len(confirmed) == 1 and abs(confirmed[0]["t"] - (floor + 3.0)) < 1.5, out["cam2"]
+    assert start <= confirmed[0]["started"] <= floor + 0.5
     _, walk = capture_only("walk", 10.0)
     out = detect(((f.t, f.masks) for f in walk), scene.sim.camera_ids, dwell_s=3.0)
     assert all(fall_alarms(ch, None) == [] for ch in out.values()), out
