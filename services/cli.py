@@ -22,6 +22,7 @@ _COMMAND_MODULES = [
     "services.replay.cli",
     "services.deploy.cli",
     "services.demo.cli",
+    "services.calibrate.cli",
 ]
 
 DESCRIPTION = """\
@@ -38,6 +39,7 @@ Tools:
   sim       render simulated scenarios (virtual cameras with ground truth)
   replay    run capture -> tracker -> alarm offline on recorded files
   demo      the whole system on this machine with simulated cameras
+  calibrate cameras from a printed board and floor markers, with a quality report
 """
 
 

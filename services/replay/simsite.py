@@ -3,19 +3,23 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..common.camera import Camera
 from ..common.config import Site, site_from_dict
 from ..sim.export import site_document
 from ..sim.world import Simulation
 
 
 def site_for_simulation(sim: Simulation, cameras: list[str] | None = None, tracker: dict[str, Any] | None = None,
-                        rules: dict[str, Any] | None = None, room: dict[str, Any] | None = None) -> Site:
-    """One room with the scenario's cameras (inline calibration), optionally overriding parameters."""
+                        rules: dict[str, Any] | None = None, room: dict[str, Any] | None = None,
+                        cameras_override: dict[str, Camera] | None = None) -> Site:
+    """One room with the scenario's cameras (inline calibration), optionally overriding parameters;
+    ``cameras_override``: calibrations to use instead of the simulator's true ones (e.g. recovered
+    by ``eldercare calibrate``), at any image size of the same aspect."""
     ids = cameras or sim.camera_ids
     doc = site_document(sim.scenario, {c: f"sim://{sim.scenario.name}#{c}" for c in ids}, {c: "" for c in ids})
     r = doc["rooms"][0]
     for cam in r["cameras"]:
-        c = sim.camera(cam["id"])
+        c = (cameras_override or {}).get(cam["id"]) or sim.camera(cam["id"])
         d = c.to_dict()
         cam["calibration"] = {"K": d["camera_matrix"], "dist": d["distortion_coefficients"], "rvec": d["rvec"],
                               "tvec": d["tvec"], "image_size": [d["image_width"], d["image_height"]]}

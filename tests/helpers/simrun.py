@@ -26,9 +26,10 @@ class SimRun:
 
 def run_scenario(name: str, duration_s: float | None = None, seed: int = 0, alarms: bool = False, tracker: dict | None = None,
                  rules: dict | None = None, room: dict | None = None, capture: dict | None = None, start_s: float = 0.0,
-                 warmup_s: float = 2.0) -> SimRun:
+                 warmup_s: float = 2.0, cameras_override: dict | None = None) -> SimRun:
+    """cameras_override: camera id -> Camera, calibrations the tracker uses instead of the true ones."""
     sim = Simulation(name, seed=seed)
-    site = site_for_simulation(sim, tracker=tracker, rules=rules, room=room)
+    site = site_for_simulation(sim, tracker=tracker, rules=rules, room=room, cameras_override=cameras_override)
     if capture:
         for cam in site.rooms[0].cameras:
             cam.capture = cam.capture.model_copy(update=capture)
