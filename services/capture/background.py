@@ -56,9 +56,10 @@ class MotionDetector(ABC):
     """Frames in, motion masks out."""
 
     @abstractmethod
-    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None) -> Motion:
+    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None) -> Motion:
         """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
-        out of background updates.
+        out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
+        kept out of start-up ghost healing.
 
         Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
         """
@@ -144,7 +145,7 @@ class PaperBackground(MotionDetector):
         now, before = sum(cv2.mean(image)[:3]), self._bg_mean  # sums over channels
         return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
 
-    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None) -> Motion:
+    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None) -> Motion:
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
             return Motion(np.zeros(image.shape[:2], bool))
@@ -177,7 +178,7 @@ class PaperBackground(MotionDetector):
         elif (self.p.ghost_s > 0 or self._learned_ghosts is not None or self._absorbed is not None) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             changed = self._restore_absorbed(image, t)
-            if self._absorb_ghosts(image, t, mask, protect) or changed:
+            if self._absorb_ghosts(image, t, mask, protect, tracked) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
         return Motion(mask.view(bool), updated=updated)
@@ -192,16 +193,21 @@ class PaperBackground(MotionDetector):
         self._absorbed = self._prior = None  # the paper's update takes over from here
 
 
-    def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None) -> bool:
+    def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None,
+                       tracked: np.ndarray | None = None) -> bool:
         """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
         still = mask.view(bool) & (self._last_moving < t - self.p.ghost_s) if self.p.ghost_s > 0 else np.zeros(mask.shape, bool)
         if self._learned_ghosts is not None and self.p.learned_ghost_s > 0:
             # what already differed from the background when it was just learned (someone near a
-            # camera while it learned) heals after 1 s of stillness; new still people do not
+            # camera while it learned) heals after 1 s of stillness; new still people do not, nor
+            # does anything where a tracked person is (someone who walked in and stands still)
             if t - self.last_update < 10.0:
-                still |= mask.view(bool) & self._learned_ghosts & (self._last_moving < t - self.p.learned_ghost_s)
+                start_up = mask.view(bool) & self._learned_ghosts & (self._last_moving < t - self.p.learned_ghost_s)
+                if tracked is not None:
+                    start_up &= ~np.asarray(tracked, dtype=bool)
+                still |= start_up
             else:
                 self._learned_ghosts = None
         if protect is not None:

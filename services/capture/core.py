@@ -53,6 +53,7 @@ class CaptureCore:
         self.source_size: tuple[int, int] | None = None
         self.rejected_models: dict[int, str] = {}  # race -> why its model was not applied (last frame)
         self._protect: np.ndarray | None = None  # tracked-race pixels of the last frame
+        self._tracked: np.ndarray | None = None  # the tracked races' (widened) ROIs in the last frame
 
     # ----------------------------------------------------------------- input
     def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -99,11 +100,14 @@ class CaptureCore:
     def process(self, frame_bgr: np.ndarray, t: float, seq: int, models: list[ColourModel] | None = None) -> MaskFrame:
         bgr, grey = self._prepare(frame_bgr)
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
-        motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None)
+        motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None,
+                                   self._tracked if self.params.protect_tracked else None)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling)
-        self._protect = None
+        self._protect = self._tracked = None
+        if models and self.params.protect_tracked:
+            self._tracked = self._tracked_area(models, motion.mask.shape)
         if greyscale:
             return out
         idx = np.flatnonzero(motion.mask)
@@ -131,6 +135,17 @@ class CaptureCore:
         x0, y0, x1, y1 = max(0, x0 - mx), max(0, y0 - my), min(w, x1 + mx), min(h, y1 + my)
         return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
+    def _tracked_area(self, models: list[ColourModel], shape: tuple[int, int]) -> np.ndarray | None:
+        """Where tracked people are in this camera: each model's person box (else its widened ROI)."""
+        area = np.zeros(shape, bool)
+        h, w = shape
+        for model in models:
+            r = model.person.get(self.camera)
+            box = self.roi(model) if r is None else (max(0, int(r[0])), max(0, int(r[1])), min(w, int(r[2])), min(h, int(r[3])))
+            if box is not None and box[2] > box[0] and box[3] > box[1]:
+                area[box[1]:box[3], box[0]:box[2]] = True
+        return area if area.any() else None
+
     def _apply_models(self, bgr: np.ndarray, models: list[ColourModel], out: MaskFrame) -> None:
         self.rejected_models = {}
         protect = np.zeros(bgr.shape[:2], bool) if self.params.protect_tracked else None
@@ -138,6 +153,8 @@ class CaptureCore:
         sample = to_hsv(np.ascontiguousarray(bgr[::4, ::4])) if hsv is None else hsv[::4, ::4]  # for race_cover
         applied = 0
         for model in models:
+            if not model.boxes:  # where a tracked person is, colour not learned yet: nothing to apply
+                continue
             why = check_boxes(model.boxes)
             roi = self.roi(model)
             if why is None and roi is None and self.params.colour_scope == "roi":
@@ -169,3 +186,4 @@ class CaptureCore:
                     protect[y0:y1, x0:x1] |= mask[y0:y1, x0:x1]
         if protect is not None and protect.any():
             self._protect = cv2.dilate(protect.view(np.uint8), np.ones((5, 5), np.uint8)).view(bool)
+

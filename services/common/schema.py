@@ -52,26 +52,36 @@ def unpack_masks(blob: bytes, shape: tuple[int, ...]) -> np.ndarray:
 # ----------------------------------------------------------- in-process data
 @dataclass
 class ColourModel:
-    """A race's colour: HSV boxes (OpenCV ranges; hue may wrap: h_lo > h_hi) and per-camera ROIs."""
+    """A race's colour: HSV boxes (OpenCV ranges; hue may wrap: h_lo > h_hi) and per-camera ROIs.
+
+    ``person``: per camera, the image box of the whole tracked person (floor to head), where
+    capture must not heal start-up ghosts (someone standing still there is no ghost).  A
+    confirmed race whose colour is not learned yet is sent with no boxes and only ``person``.
+    """
 
     race: int
     boxes: list[tuple[int, int, int, int, int, int]]  # (h_lo, h_hi, s_lo, s_hi, v_lo, v_hi)
     roi: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
+    person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
 
     def to_dict(self) -> dict:
-        return {"race": self.race, "boxes": [list(b) for b in self.boxes], "roi": {k: list(v) for k, v in self.roi.items()}}
+        d = {"race": self.race, "boxes": [list(b) for b in self.boxes], "roi": {k: list(v) for k, v in self.roi.items()}}
+        if self.person:
+            d["person"] = {k: list(v) for k, v in self.person.items()}
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "ColourModel":
         try:
             boxes = [tuple(int(x) for x in b) for b in d["boxes"]]
             roi = {str(k): tuple(int(x) for x in v) for k, v in d.get("roi", {}).items()}
+            person = {str(k): tuple(int(x) for x in v) for k, v in d.get("person", {}).items()}
             race = int(d["race"])
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise DecodeError(f"colour model: {exc}") from None
-        if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in roi.values()):
+        if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in (*roi.values(), *person.values())):
             raise DecodeError("colour model: boxes need 6 values and rois 4")
-        return cls(race, boxes, roi)  # type: ignore[arg-type]
+        return cls(race, boxes, roi, person)  # type: ignore[arg-type]
 
 
 @dataclass

@@ -183,11 +183,35 @@ class TrackerCore:
         # ROIs and cells are read by capture in the real (distorted) image
         uv = np.stack([np.rint(self.rig.project_image(c, pts)) for c in range(C)]).astype(np.int64).reshape(C, R, M, 2)
         tops = self._probe_tops()
+        people = self._person_boxes()
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
+            info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
+
+    def _person_boxes(self) -> list[list[tuple[int, int, int, int] | None]]:
+        """Per camera and race, the box in the real (distorted) image of a column of
+        ``claim_radius_m`` round the race from the floor to its top: where the person is."""
+        races, rad = self.races, self.p.claim_radius_m
+        R = len(races)
+        tops = np.array([(r.top or self.hi[2]) + 0.1 for r in races.info])
+        d = np.array([[dx, dy] for dx in (-rad, rad) for dy in (-rad, rad)])  # (4, 2)
+        corners = np.empty((R, 8, 3))
+        corners[:, :, :2] = np.repeat(races.position[:, None, :2] + d[None], 2, axis=1)
+        corners[:, :, 2] = np.tile([0.0, 1.0], 4)[None] * tops[:, None]
+        out = []
+        for c in range(len(self.rig.ids)):
+            w, h = self.rig.size[c]
+            uv = self.rig.project_image(c, corners.reshape(-1, 3)).reshape(R, 8, 2)
+            lo, hi = np.floor(uv.min(axis=1)), np.ceil(uv.max(axis=1)) + 1
+            boxes = []
+            for (x0, y0), (x1, y1) in zip(lo, hi):
+                x0, y0, x1, y1 = max(0, int(x0)), max(0, int(y0)), min(int(w), int(x1)), min(int(h), int(y1))
+                boxes.append((x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None)
+            out.append(boxes)
+        return out
 
     def _probe_tops(self) -> np.ndarray:
         """Height of the top of each race's person, probed along a vertical column at its x-y.
@@ -398,4 +422,13 @@ class TrackerCore:
                 for i, r in enumerate(races.info) if r.confirmed]
 
     def colour_models(self) -> list[ColourModel]:
-        return [r.colour for r in self.races.info if r.colour is not None]
+        """The learned models, each with its person boxes; a confirmed race without a colour yet:
+        a model with no boxes, only where the person is (so capture heals no ghost there)."""
+        out = []
+        for r in self.races.info:
+            if r.colour is not None:
+                r.colour.person = r.person
+                out.append(r.colour)
+            elif r.confirmed and r.person:
+                out.append(ColourModel(r.id, [], {}, dict(r.person)))
+        return out

@@ -29,6 +29,7 @@ class RaceInfo:
     cameras: list[str] = field(default_factory=list)
     top: float | None = None  # smoothed height of the top of the person (m)
     anchor: np.ndarray | None = None  # where the race became still (no motion support), x-y
+    person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> image box of the person
 
 
 class Races:

@@ -26,8 +26,6 @@ def test_a_fall_is_confirmed_one_dwell_after_reaching_the_floor(scenario):
     assert confirmed[0]["z"] < 0.45
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (issue 6/5 open): the person walking behind the sofa is hidden from two cameras; "
-                                       "the tracked point then sits too low and the alarm starts about 3 s before the fall")
 def test_a_fall_half_hidden_behind_the_sofa_is_confirmed():
     run = run_scenario("fall-behind-sofa", 7.0 + DWELL + 3, alarms=True, rules={"fall": {"dwell_s": DWELL}})
     floor = event_time(run, "reached_floor")

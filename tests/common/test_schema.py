@@ -53,3 +53,7 @@ def test_track_and_alarm_messages_validate_content():
         decode(encode(CameraState(state="sleepy")))
     models = decode(encode(ColourModels(room="r", races=[ColourModel(1, [(0, 10, 50, 255, 50, 255)], {"cam1": (1, 2, 3, 4)}).to_dict()])))
     assert models.models()[0].roi == {"cam1": (1, 2, 3, 4)}
+    where_only = ColourModel(2, [], {}, {"cam1": (10, 20, 30, 90)})  # a tracked person, colour not learned yet
+    assert decode(encode(ColourModels(room="r", races=[where_only.to_dict()]))).models() == [where_only]
+    with pytest.raises(DecodeError, match="rois 4"):
+        decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "person": {"cam1": [1, 2]}}])))

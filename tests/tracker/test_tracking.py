@@ -89,3 +89,27 @@ def test_a_race_that_merges_into_another_is_reported_lost_with_the_one_it_merged
         lost += [(tr.id, tr.merged_into, tr.merged_into in alive) for tr in out.lost]
     assert lost, "expected the extra races on the lying body to merge"
     assert all(into is not None and into_alive for _, into, into_alive in lost), lost
+
+
+def test_capture_is_told_where_each_tracked_person_is_in_every_camera():
+    """Every confirmed race goes to capture with its person box per camera, coloured or not yet,
+    and the box holds the person (capture heals no start-up ghost there)."""
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("walk", seed=0)
+    site = site_for_simulation(sim)
+    pipe = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False)
+    checked = 0
+    for i in range(int(5 * sim.fps)):
+        out = pipe.step(sim.time(i), {c: sim.render(c, i).image for c in sim.camera_ids}).tracker
+        models = {m.race: m for m in out.models}
+        torso = np.array([sim.truth(i).to_dict()["people"][0]["torso"]])
+        for tr in out.tracks:
+            assert tr.id in models, f"no model for track {tr.id} at {out.t:.2f}"
+            for cid, (x0, y0, x1, y1) in models[tr.id].person.items():
+                u, v = sim.camera(cid).project(torso).uv[0]
+                assert x0 <= u <= x1 and y0 <= v <= y1, (cid, (u, v), (x0, y0, x1, y1))
+                checked += 1
+    assert checked > 100
