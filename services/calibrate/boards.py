@@ -22,6 +22,7 @@ from . import CalibrateError
 
 DEFAULT_CHARUCO_DICT = "DICT_5X5_100"
 DETECT_MAX_SIDE = 1280  # larger images are searched at this size, corners refined at full size
+THOROUGH_MAX_SIDE = 640  # the slower adaptive-threshold search
 
 
 def aruco_dictionary(name: str):
@@ -136,18 +137,25 @@ class Board:
         return img, ppm, origin
 
     # ------------------------------------------------------------------ detection
-    def detect(self, image: np.ndarray) -> Detection | None:
-        """The board's corners in an image (grey or BGR), or None when not found (or too few corners)."""
+    def detect(self, image: np.ndarray, thorough: bool = False) -> Detection | None:
+        """The board's corners in an image (grey or BGR), or None when not found (or too few corners).
+
+        A chessboard is first searched with a global threshold (fast); ``thorough`` searches again
+        with an adaptive threshold (uneven light) on an image of at most ``THOROUGH_MAX_SIDE``
+        pixels, which takes about a second when the board in view is not the one specified."""
         gray = to_gray(image)
         if self.kind == "chessboard":
-            return self._detect_chessboard(gray)
+            found = self._detect_chessboard(gray, DETECT_MAX_SIDE, cv2.CALIB_CB_FAST_CHECK)
+            if found is None and thorough:
+                found = self._detect_chessboard(gray, THOROUGH_MAX_SIDE, cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+                                                | cv2.CALIB_CB_FAST_CHECK)
+            return found
         return self._detect_charuco(gray)
 
-    def _detect_chessboard(self, gray: np.ndarray) -> Detection | None:
+    def _detect_chessboard(self, gray: np.ndarray, max_side: int, flags: int) -> Detection | None:
         h, w = gray.shape
-        scale = min(1.0, DETECT_MAX_SIDE / max(h, w))
+        scale = min(1.0, max_side / max(h, w))
         small = gray if scale == 1.0 else cv2.resize(gray, (int(round(w * scale)), int(round(h * scale))), interpolation=cv2.INTER_AREA)
-        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
         found, corners = cv2.findChessboardCorners(small, (self.cols, self.rows), flags=flags)
         if not found or corners is None:
             return None

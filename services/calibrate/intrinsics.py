@@ -1,6 +1,8 @@
 """Intrinsics (K, distortion) from views of a board, with per-view rejection.
 
-1. The board is searched in every view; views without it are set aside ("no board").
+1. The board is searched in every view (again, with an adaptive threshold, when it is found in
+   fewer than ``min_views``: in all of them, or in 8 spread out when none had it); views without
+   it are set aside ("no board").
 2. ``cv2.calibrateCamera`` on the rest (distortion k1, k2, p1, p2; k3 only with ``k3=True``).
 3. Each view's RMS reprojection error; the worst view is dropped when it is above
    ``max(max_view_px, 3 x the median view error)`` and the calibration is redone, until no view
@@ -23,6 +25,7 @@ from .frames import Frame
 
 MIN_VIEWS = 5
 MAX_VIEW_PX = 1.0
+THOROUGH_SAMPLE = 8
 
 
 @dataclass
@@ -91,9 +94,17 @@ def calibrate_intrinsics(frames: list[Frame], board: Board, k3: bool = False, ma
             raise CalibrateError(f"{f.name}: {f.image.shape[1]}x{f.image.shape[0]} pixels, but {frames[0].name} is {w}x{h}; "
                                  "give views of one camera at one resolution", 2)
     views = [ViewResult(f.name, "no board") for f in frames]
+    dets = [board.detect(f.image) for f in frames]
+    if sum(d is not None for d in dets) < min_views:
+        # search the others again, thoroughly (uneven light); when no view had the board (a wrong
+        # spec, most likely) only THOROUGH_SAMPLE of them, spread out: that search is slow
+        again = [i for i, d in enumerate(dets) if d is None]
+        if len(again) == len(dets) and len(again) > THOROUGH_SAMPLE:
+            again = [again[int(j)] for j in np.linspace(0, len(again) - 1, THOROUGH_SAMPLE)]
+        for i in again:
+            dets[i] = board.detect(frames[i].image, thorough=True)
     found = []
-    for v, f in zip(views, frames):
-        det = board.detect(f.image)
+    for v, det in zip(views, dets):
         if det is not None:
             v.status, v.corners = "used", len(det.image_points)
             found.append((v, det))

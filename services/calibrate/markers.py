@@ -134,8 +134,10 @@ def markers_from_dict(data, source: str) -> MarkerSet:
     except ValidationError as exc:
         raise CalibrateError(f"{source}: invalid markers file:\n" + "\n".join(f"  {e}" for e in format_errors(exc)), 2) from None
     if ms.aruco is not None:
-        aruco_dictionary(ms.aruco.dictionary)  # raises for an unknown name
-        n = dictionary_size(ms.aruco.dictionary)
+        try:
+            n = dictionary_size(ms.aruco.dictionary)
+        except CalibrateError as exc:
+            raise CalibrateError(f"{source}: invalid markers file:\n  aruco.dictionary: {exc}", 2) from None
         bad = [f"  aruco.markers[{i}].id: {m.id} is not in {ms.aruco.dictionary} (ids 0-{n - 1})"
                for i, m in enumerate(ms.aruco.markers) if m.id >= n]
         if bad:

@@ -201,6 +201,7 @@ def _disagreement(cams: dict[str, Camera], obs: dict[str, Observation], items: l
     """Median distance of each camera's rays to the points the other cameras triangulate; the
     worst camera above the limit is set aside and the rest checked again while three remain."""
     out_cams: list[str] = []
+    at_exclusion: dict[str, float] = {}
     while True:
         active = [c for c in cams if c not in out_cams]
         dist: dict[str, list[float]] = {c: [] for c in active}
@@ -218,9 +219,9 @@ def _disagreement(cams: dict[str, Camera], obs: dict[str, Observation], items: l
         ranked = sorted(((v, c) for c, v in med.items() if v is not None), reverse=True)
         if ranked and ranked[0][0] > limit_m and len(active) >= 3:
             out_cams.append(ranked[0][1])
+            at_exclusion[ranked[0][1]] = ranked[0][0]
             continue
-        result = dict(med)
-        return result, out_cams
+        return {**med, **at_exclusion}, out_cams
 
 
 def build_report(site: Site, room_id: str, records: dict[str, Record | None], markers: MarkerSet | None,
@@ -328,8 +329,8 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
             rep.cameras[c]["disagreement_cm"] = None if v is None else round(v * 100, 2)
         for c in odd:
             rep.findings.append(Finding("redo", f"camera {c}", "its rays miss the markers the other cameras see by "
-                                        f"{rep.cameras[c]['disagreement_cm'] or 0:.1f} cm or more (limit {t['camera_disagreement_cm']} cm): "
-                                        "has it moved? run intrinsics and extrinsics again"))
+                                        f"{rep.cameras[c]['disagreement_cm'] or 0:.1f} cm (limit {t['camera_disagreement_cm']} cm): "
+                                        "run its intrinsics and extrinsics again"))
         if not odd and len(obs) == 2:
             both = [v for v in med.values() if v is not None]
             if both and max(both) > t["camera_disagreement_cm"] / 100:
@@ -352,8 +353,12 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
     if markers is not None:
         for k in seen_by:
             marks[k] = (world_centre(markers, k), k in flagged or any(i["item"] == k and i["suspect"] for i in rep.items))
+    merged: dict[tuple[str, str], Finding] = {}
+    for f in rep.findings:  # one finding per subject and level, its reasons joined
+        key = (f.level, f.subject)
+        merged[key] = Finding(f.level, f.subject, f"{merged[key].text}; and {f.text}") if key in merged else f
     order = {"redo": 0, "warn": 1}
-    rep.findings.sort(key=lambda f: order[f.level])
+    rep.findings = sorted(merged.values(), key=lambda f: order[f.level])
     extra = {"counts": counts, "lo": lo, "hi": hi, "cell": cell_m, "cameras": proc, "markers": marks,
              "furniture": [(f.id, f.min, f.max) for f in room.furniture],
              "title": f"room {room_id}: {rep.coverage['seen_by_2plus'] * 100:.0f} % of the floor seen by 2+ cameras (0-{rep.coverage['top_m']:.1f} m)"}

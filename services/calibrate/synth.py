@@ -179,11 +179,13 @@ def board_poses(cam: Camera, board: Board, n: int, seed: int = 0, fill: tuple[fl
     return poses
 
 
-def board_views(cam: Camera, board: Board, n: int, seed: int = 0, background: float = 150.0, **render) -> list[np.ndarray]:
+def board_views(cam: Camera, board: Board, n: int, seed: int = 0, background: float = 150.0,
+                fill: tuple[float, float] = (0.35, 0.7), max_tilt_deg: float = 35.0, **render) -> list[np.ndarray]:
     """n grey images of the board held in front of ``cam`` (see ``board_poses``); ``render``: options
     of ``render_textures`` (supersample, blur, noise)."""
+    poses = board_poses(cam, board, n, seed, fill=fill, max_tilt_deg=max_tilt_deg)
     return [render_textures(cam, [board_texture(board, R, t)], background=background, seed=seed * 1000 + i, **render)
-            for i, (R, t) in enumerate(board_poses(cam, board, n, seed))]
+            for i, (R, t) in enumerate(poses)]
 
 
 # ---------------------------------------------------------------------------- floor markers

@@ -15,7 +15,7 @@ from services.sim.world import Simulation
 SCENARIO = "fall-forward"
 SIZE = (1280, 960)  # the cameras' full resolution, at which the installer captures; processing is 320 x 240
 BOARD = "chessboard:9x6:0.025"
-BOARD_VIEWS = 10
+BOARD_VIEWS = 8
 FLOOR = [(1.3, 0.9), (2.2, 0.5), (4.7, 0.9), (1.3, 2.0), (3.0, 2.0), (4.7, 2.0), (1.3, 2.8), (3.0, 3.3), (4.7, 3.1)]
 MARKERS_DOC = {"aruco": {"dictionary": "DICT_4X4_50", "size": 0.2,
                          "markers": [{"id": i, "center": [x, y, 0.0], "yaw": 20 * i} for i, (x, y) in enumerate(FLOOR)]}}

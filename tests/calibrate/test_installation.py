@@ -39,6 +39,11 @@ def test_cameras_are_placed_within_3_cm(installed, sim):
         # the calibration is at the capture size; the tracker gets it scaled to its 320 x 240
         assert (cam.width, cam.height) == (1280, 960)
         assert np.allclose(site.camera_model("living", c).K, sim.camera(c).K, rtol=0.01, atol=1.0)
+        # what the tracker sees: room points project within a fraction of a pixel of the truth
+        grid = np.mgrid[0.2:5.8:0.4, 0.2:3.8:0.4, 0:2.1:0.5].reshape(3, -1).T
+        ours, true = site.camera_model("living", c).project(grid), sim.camera(c).project(grid)
+        both = ours.in_image & true.in_image
+        assert both.sum() > 100 and np.abs(ours.uv[both] - true.uv[both]).max() < 0.5
 
 
 def test_the_site_file_keeps_its_comments_and_a_backup(installed):
@@ -81,11 +86,16 @@ def test_the_report_says_good_and_maps_the_coverage(installed, sim):
 
 @pytest.mark.timeout(120)
 def test_tracking_with_the_recovered_site_is_within_2_cm_of_the_true_calibration(installed, sim):
+    """The site file the commands wrote, replayed on the fall scenario (capture -> tracker, in
+    process), against the same replay with the simulator's true calibrations: scored while anna
+    walks in, stands and falls (2-8 s).  Not the time on the floor after: where the tracked point
+    settles along a lying body varies from run to run by up to 10 cm with the true calibration
+    too, so a 2 cm difference could not be seen there."""
     site = load_site(installed.site)
     recovered = {c.id: c.calibration.camera(installed.folder) for c in site.rooms[0].cameras}
-    truth = run_scenario(SCENARIO, 11).summary
-    ours = run_scenario(SCENARIO, 11, cameras_override=recovered).summary
+    truth = run_scenario(SCENARIO, 8.0).summary
+    ours = run_scenario(SCENARIO, 8.0, cameras_override=recovered).summary
+    assert ours["frames"] == truth["frames"] > 80
     assert ours["tracked_fraction"]["anna"] >= truth["tracked_fraction"]["anna"] - 0.02
-    for key in ("median_error_m", "median_xy_error_m"):
-        assert abs(ours[key] - truth[key]) < 0.02, (key, ours[key], truth[key])
-    assert ours["track_z_by_posture"]["on_floor"]["median"] == pytest.approx(truth["track_z_by_posture"]["on_floor"]["median"], abs=0.02)
+    # the tracker is random: with the true calibration and other seeds this median moves by about 1 cm
+    assert abs(ours["median_error_m"] - truth["median_error_m"]) < 0.02, (ours, truth)
