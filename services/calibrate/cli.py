@@ -106,6 +106,7 @@ def _intrinsics(args) -> int:
     from .boards import Board
     from .frames import read_captures
     from .intrinsics import calibrate_intrinsics
+    from .report import THRESHOLDS
 
     board = Board.parse(args.board)
     caps = read_captures(args.inputs, max_frames=args.max_views)
@@ -118,8 +119,9 @@ def _intrinsics(args) -> int:
     K, d = res.camera.K, res.camera.dist
     print(f"{args.out}: {res.camera.width}x{res.camera.height}, RMS {res.rms_px:.3f} px from {len(res.used)} of {len(res.views)} view(s); "
           f"fx {K[0, 0]:.1f} fy {K[1, 1]:.1f} cx {K[0, 2]:.1f} cy {K[1, 2]:.1f}; dist {', '.join(f'{x:.4f}' for x in d)}")
-    if res.rms_px > 1.0:
-        print(f"warning: RMS {res.rms_px:.2f} px is above 1 px: record the board again (sharp, flat, well lit)")
+    limit = THRESHOLDS["intrinsics_rms_px"]
+    if res.rms_px > limit:
+        print(f"warning: RMS {res.rms_px:.2f} px is above {limit:g} px: record the board again (sharp, flat, well lit)")
     if res.image_coverage < 0.5:
         print(f"warning: the board's corners reach only {res.image_coverage * 16:.0f} of 16 parts of the image: "
               "the lens distortion near the edges is poorly known; add views with the board near the corners")
@@ -131,11 +133,12 @@ def _intrinsics(args) -> int:
 def _extrinsics(args) -> int:
     from ..common.camera import Camera
     from ..common.config import ConfigError, load_site
-    from .extrinsics import assess, observe, rms
+    from .extrinsics import MAX_ITEM_M, assess, observe, rms
     from .frames import read_one
     from .intrinsics import read_quality
     from .markers import load_markers
     from .observations import Record, save_record
+    from .report import THRESHOLDS
     from .siteedit import set_camera_calibration
 
     site_path = Path(args.site)
@@ -180,9 +183,14 @@ def _extrinsics(args) -> int:
         ch = a.checks[k]
         off = "   –   " if ch.offset_m is None else f"{ch.offset_m * 100:6.1f} cm"
         px = f"{per[k]:5.2f} px" if k in per else "  not used"
-        note = "  set aside: measured wrong? (offset > 5 cm)" if k in a.flagged else (
-            "  suspect (offset > 5 cm)" if ch.offset_m is not None and ch.offset_m > 0.05 else "")
+        limit_cm = f"offset > {MAX_ITEM_M * 100:g} cm"
+        note = f"  set aside: measured wrong? ({limit_cm})" if k in a.flagged else (
+            f"  suspect ({limit_cm})" if ch.offset_m is not None and ch.offset_m > MAX_ITEM_M else "")
         print(f"  {k:24s} {px}  offset {off}{note}")
+    limit = THRESHOLDS["extrinsics_rms_px"] * max(1.0, w / 1280)
+    if err > limit:
+        print(f"warning: RMS reprojection {err:.1f} px is above {limit:.1f} px: check the intrinsics file is this camera's, "
+              "and that the markers lie flat")
     if len(items) < 4:
         print(f"warning: only {len(items)} item(s) in view: a wrongly measured marker cannot be found; 4 or more are better")
     calibration = {"K": np.round(pose.K, 4).tolist(), "dist": [float(f"{x:.6g}") for x in pose.dist],

@@ -154,10 +154,15 @@ def load_markers(path: str | Path) -> MarkerSet:
     except OSError as exc:
         raise CalibrateError(f"{path}: cannot read: {exc.strerror}", 2) from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
-        raise CalibrateError(f"{path}: YAML syntax error at {where}: {getattr(exc, 'problem', exc)}", 2) from None
+        raise CalibrateError(f"{path}: {yaml_problem(exc)}", 2) from None
     return markers_from_dict(data, str(path))
+
+
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """``YAML syntax error at line L, column C: what`` for a parse error."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
+    return f"YAML syntax error at {where}: {getattr(exc, 'problem', exc)}"
 
 
 def detect_markers(image: np.ndarray, dictionary: str) -> tuple[dict[int, np.ndarray], list[int]]:

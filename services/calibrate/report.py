@@ -26,14 +26,14 @@ import numpy as np
 
 from ..common.camera import Camera
 from ..common.config import Site
-from .extrinsics import Observation, assess, item_ray, ray_distance, reprojection_px, rms, triangulate, world_centre
+from .extrinsics import MAX_ITEM_M, Observation, assess, item_ray, ray_distance, reprojection_px, rms, triangulate, world_centre
 from .markers import MarkerSet
 from .observations import Record
 
 THRESHOLDS = {
     "intrinsics_rms_px": 1.0,  # board reprojection
     "extrinsics_rms_px": 2.0,  # marker reprojection, per 1280 pixels of image width
-    "item_offset_cm": 5.0,  # a marker this far from where the cameras see it was measured wrong
+    "item_offset_cm": MAX_ITEM_M * 100,  # a marker this far (5 cm) from where the cameras see it was measured wrong
     "camera_disagreement_cm": 3.0,  # a camera's rays this far from what the others see
     "site_vs_observations_cm": 3.0,  # site entry vs the pose from the observations
     "coverage_2plus": 0.8,  # share of floor cells whose 0-2 m column two cameras see

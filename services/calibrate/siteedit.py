@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import yaml
 
 from . import CalibrateError
+from .markers import yaml_problem
 
 
 @dataclass
@@ -111,9 +112,7 @@ def set_camera_calibration(text: str, source_name: str, room_id: str, camera_id:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
-        raise CalibrateError(f"{source_name}: YAML syntax error at {where}: {getattr(exc, 'problem', exc)}", 2) from None
+        raise CalibrateError(f"{source_name}: {yaml_problem(exc)}", 2) from None
     if not isinstance(data, dict) or not isinstance(data.get("rooms"), list):
         raise CalibrateError(f"{source_name}: not a site file (expected a mapping with a list of rooms)", 2)
     expected = copy.deepcopy(data)

@@ -1,7 +1,7 @@
 """Synthetic calibration captures: a board or floor markers seen by a known camera.
 
-Every output pixel's ray (``Camera.rays``, so lens distortion is honoured) is intersected with
-the plane of a printed texture (board, marker sheets on the floor) and the texture sampled
+Every output pixel's ray (through its undistorted normalised coordinates, so lens distortion is
+honoured) is intersected with the plane of a printed texture (board, marker sheets on the floor) and the texture sampled
 there, ``supersample`` x ``supersample`` rays per pixel averaged (anti-aliasing); then a little
 blur and sensor noise.  Floor markers can be laid into a simulator room (``services.sim``): the
 room's static render is the background and a marker pixel shows only where the floor is the
