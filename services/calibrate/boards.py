@@ -62,7 +62,7 @@ class Board:
     dictionary: str | None = None
 
     @classmethod
-    def parse(cls, spec: str) -> "Board":
+    def parse(cls, spec: str) -> Board:
         s = spec.strip()
         m = re.fullmatch(r"chessboard:(\d+)x(\d+):([0-9.]+)", s, re.IGNORECASE)
         if m:
@@ -121,9 +121,9 @@ class Board:
         """The printable pattern: (grey image, pixels per metre, board coordinates of the image's top-left corner)."""
         ppm = px_per_square / self.square
         lo, hi = self.extent()
-        margin = int(round(margin_squares * px_per_square))
-        w = int(round((hi[0] - lo[0]) * ppm)) + 2 * margin
-        h = int(round((hi[1] - lo[1]) * ppm)) + 2 * margin
+        margin = round(margin_squares * px_per_square)
+        w = round((hi[0] - lo[0]) * ppm) + 2 * margin
+        h = round((hi[1] - lo[1]) * ppm) + 2 * margin
         if self.kind == "charuco":
             img = self._charuco().generateImage((w, h), marginSize=margin, borderBits=1)
         else:
@@ -155,7 +155,7 @@ class Board:
     def _detect_chessboard(self, gray: np.ndarray, max_side: int, flags: int) -> Detection | None:
         h, w = gray.shape
         scale = min(1.0, max_side / max(h, w))
-        small = gray if scale == 1.0 else cv2.resize(gray, (int(round(w * scale)), int(round(h * scale))), interpolation=cv2.INTER_AREA)
+        small = gray if scale == 1.0 else cv2.resize(gray, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA)
         found, corners = cv2.findChessboardCorners(small, (self.cols, self.rows), flags=flags)
         if not found or corners is None:
             return None

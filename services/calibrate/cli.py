@@ -10,6 +10,7 @@ import difflib
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from . import CalibrateError
@@ -33,6 +34,9 @@ def _guard(fn):
             where = f"{exc.filename}: " if exc.filename else ""
             print(f"{PROG} {args.calibrate_command}: {where}{exc.strerror or exc}", file=sys.stderr)
             return 2
+        except cv2.error as exc:  # degenerate data OpenCV refuses (e.g. views that are all alike)
+            print(f"{PROG} {args.calibrate_command}: OpenCV could not solve it: {(exc.err or str(exc)).strip()}", file=sys.stderr)
+            return 1
     return run
 
 
@@ -50,12 +54,10 @@ def _deleted(captures, keep: bool) -> None:
 
 # ------------------------------------------------------------------------------ printing
 def _board(args) -> int:
-    import cv2
-
     from .boards import Board
 
     board = Board.parse(args.board)
-    px_per_square = int(round(board.square * args.dpi / 0.0254))
+    px_per_square = round(board.square * args.dpi / 0.0254)
     img, _, _ = board.texture(px_per_square)
     if not cv2.imwrite(args.out, img):
         raise CalibrateError(f"{args.out}: cannot write the image (give a .png path in a folder that exists)", 2)
@@ -67,8 +69,6 @@ def _board(args) -> int:
 
 
 def _markers_print(args) -> int:
-    import cv2
-
     from .boards import aruco_dictionary
     from .markers import load_markers
 
@@ -78,11 +78,11 @@ def _markers_print(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ppm = args.dpi / 0.0254
-    page_w, page_h = int(round(0.210 * ppm)), int(round(0.297 * ppm))  # A4 portrait
+    page_w, page_h = round(0.210 * ppm), round(0.297 * ppm)  # A4 portrait
     dictionary = aruco_dictionary(ms.aruco.dictionary)
     for m in ms.aruco.markers:
         size = m.size or ms.aruco.size
-        side = int(round(size * ppm))
+        side = round(size * ppm)
         if side > page_w - 40:
             raise CalibrateError(f"marker {m.id}: {size * 1000:.0f} mm does not fit on an A4 page; print it larger yourself", 2)
         page = np.full((page_h, page_w), 255, np.uint8)

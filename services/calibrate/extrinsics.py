@@ -54,7 +54,7 @@ class Observation:
         kind, ident = key.split(" ", 1)
         return self.markers[int(ident)] if kind == "marker" else self.points[ident].reshape(1, 2)
 
-    def scaled(self, width: int, height: int) -> "Observation":
+    def scaled(self, width: int, height: int) -> Observation:
         sx, sy = width / self.image_size[0], height / self.image_size[1]
 
         def f(p):
@@ -69,7 +69,7 @@ class Observation:
                 "points": {k: np.round(v, 3).tolist() for k, v in self.points.items()}}
 
     @classmethod
-    def from_json(cls, d: dict) -> "Observation":
+    def from_json(cls, d: dict) -> Observation:
         return cls(d["camera"], tuple(d["image_size"]),
                    {int(k): np.asarray(v, np.float64).reshape(4, 2) for k, v in d.get("markers", {}).items()},
                    {k: np.asarray(v, np.float64).reshape(2) for k, v in d.get("points", {}).items()})
@@ -192,7 +192,7 @@ class ItemCheck:
     spread_m: float | None = None  # RMS distance of the cameras' rays to seen_at (2+ cameras)
 
     def to_json(self) -> dict:
-        r = (lambda x: None if x is None else round(float(x) * 100, 2))  # noqa: E731
+        r = (lambda x: None if x is None else round(float(x) * 100, 2))
         return {"item": self.key, "cameras": self.cameras, "seen_at": None if self.seen_at is None else np.round(self.seen_at, 4).tolist(),
                 "offset_cm": r(self.offset_m), "spread_cm": r(self.spread_m)}
 

@@ -6,9 +6,9 @@ written anywhere.  After a successful calibration the command deletes the files 
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import cv2
 import numpy as np

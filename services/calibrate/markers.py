@@ -40,7 +40,7 @@ class ArucoMarker(Model):
     size: float | None = Field(None, gt=0.0, le=2.0, description="Side of this marker's black square, if not the set's size.")
 
     @model_validator(mode="after")
-    def _one_form(self) -> "ArucoMarker":
+    def _one_form(self) -> ArucoMarker:
         if (self.center is None) == (self.corners is None):
             raise ValueError("give either center (with yaw) or corners")
         return self
@@ -78,7 +78,7 @@ class MarkerSet(Model):
     points: list[MeasuredPoint] = Field(default_factory=list)
 
     @model_validator(mode="after")
-    def _check(self) -> "MarkerSet":
+    def _check(self) -> MarkerSet:
         if self.aruco is None and not self.points:
             raise ValueError("give aruco markers, measured points or both")
         if self.aruco is not None:
@@ -114,7 +114,7 @@ class MarkerSet(Model):
     def point(self, point_id: str) -> MeasuredPoint | None:
         return next((p for p in self.points if p.id == point_id), None)
 
-    def with_marker_moved(self, marker_id: int, offset: XYZ) -> "MarkerSet":
+    def with_marker_moved(self, marker_id: int, offset: XYZ) -> MarkerSet:
         """A copy in which one marker's measured position is off by ``offset`` (a tape-measure mistake)."""
         doc = self.model_dump()
         for m in doc["aruco"]["markers"]:

@@ -40,7 +40,7 @@ class Record:
                 "unknown_markers": self.unknown_markers, "observation": self.observation.to_json()}
 
     @classmethod
-    def from_json(cls, d: dict) -> "Record":
+    def from_json(cls, d: dict) -> Record:
         return cls(d["room"], d["camera"], Observation.from_json(d["observation"]), d.get("markers_file"),
                    d.get("intrinsics", {}), d.get("extrinsics", {}), d.get("unknown_markers", []), d.get("created", ""))
 

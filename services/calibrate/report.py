@@ -26,7 +26,17 @@ import numpy as np
 
 from ..common.camera import Camera
 from ..common.config import Site
-from .extrinsics import MAX_ITEM_M, Observation, assess, item_ray, ray_distance, reprojection_px, rms, triangulate, world_centre
+from .extrinsics import (
+    MAX_ITEM_M,
+    Observation,
+    assess,
+    item_ray,
+    ray_distance,
+    reprojection_px,
+    rms,
+    triangulate,
+    world_centre,
+)
 from .markers import MarkerSet
 from .observations import Record
 
@@ -83,7 +93,7 @@ class RoomReport:
                 "agreement": self.agreement, "coverage": self.coverage, "thresholds": self.thresholds}
 
     def to_markdown(self, png_name: str = "coverage.png") -> str:
-        r = lambda v, nd=2: "–" if v is None else f"{v:.{nd}f}"  # noqa: E731
+        r = lambda v, nd=2: "–" if v is None else f"{v:.{nd}f}"
         out = [f"# Calibration report: room {self.room}", "", f"**Verdict: {self.verdict}**", ""]
         out += [f"- {f.level} {f.subject} because {f.text}" for f in self.findings] or [f"- {self.summary()}"]
         out += ["", "## Cameras", "",
@@ -107,17 +117,16 @@ class RoomReport:
                        f"RMS residual {ag['rms_spread_cm']:.2f} cm, worst {ag['max_spread_cm']:.2f} cm ({ag['worst_item']}).")
         else:
             out.append("No item is seen by two cameras: the cameras could not be checked against each other.")
-        out += ["", "## Coverage", "",
-                f"Floor cells of {cov['cell_m'] * 100:.0f} cm whose column from the floor to {cov['top_m']:.1f} m is in view of: "
-                f"2+ cameras {cov['seen_by_2plus'] * 100:.1f} %, 1+ {cov['seen_by_1plus'] * 100:.1f} %, none "
-                f"{cov['seen_by_none'] * 100:.1f} %. Furniture is not modelled (a wardrobe hides what is behind it).", "",
-                f"![coverage]({png_name})", ""]
+        coverage = (f"Floor cells of {cov['cell_m'] * 100:.0f} cm whose column from the floor to {cov['top_m']:.1f} m is in view of: "
+                    f"2+ cameras {cov['seen_by_2plus'] * 100:.1f} %, 1+ {cov['seen_by_1plus'] * 100:.1f} %, none "
+                    f"{cov['seen_by_none'] * 100:.1f} %. Furniture is not modelled (a wardrobe hides what is behind it).")
+        out += ["", "## Coverage", "", coverage, "", f"![coverage]({png_name})", ""]
         t = self.thresholds
-        out += ["## Thresholds", "",
-                f"intrinsics RMS ≤ {t['intrinsics_rms_px']} px; marker reprojection RMS ≤ {t['extrinsics_rms_px']} px per 1280 px of "
-                f"width; marker offset ≤ {t['item_offset_cm']} cm; camera disagreement ≤ {t['camera_disagreement_cm']} cm; site entry "
-                f"within {t['site_vs_observations_cm']} cm of the observations; ≥ {t['coverage_2plus'] * 100:.0f} % of the floor seen "
-                f"by 2+ cameras; ≥ {t['min_items_checked']} markers per camera for the marker check.", ""]
+        limits = (f"intrinsics RMS ≤ {t['intrinsics_rms_px']} px; marker reprojection RMS ≤ {t['extrinsics_rms_px']} px per 1280 px of "
+                  f"width; marker offset ≤ {t['item_offset_cm']} cm; camera disagreement ≤ {t['camera_disagreement_cm']} cm; site entry "
+                  f"within {t['site_vs_observations_cm']} cm of the observations; ≥ {t['coverage_2plus'] * 100:.0f} % of the floor seen "
+                  f"by 2+ cameras; ≥ {t['min_items_checked']} markers per camera for the marker check.")
+        out += ["## Thresholds", "", limits, ""]
         return "\n".join(out)
 
 
@@ -143,12 +152,12 @@ def coverage_png(path: str | Path, counts: np.ndarray, lo, hi, cell: float, came
                  markers: dict[str, tuple[np.ndarray, bool]], furniture: list[tuple[str, tuple, tuple]], title: str) -> None:
     """Top-down map (+y up): cells coloured by cameras seeing their column, cameras, markers, furniture."""
     ppm, margin, legend = 100, 50, 40
-    W = int(round((hi[0] - lo[0]) * ppm)) + 2 * margin
-    H = int(round((hi[1] - lo[1]) * ppm)) + 2 * margin + legend
+    W = round((hi[0] - lo[0]) * ppm) + 2 * margin
+    H = round((hi[1] - lo[1]) * ppm) + 2 * margin + legend
     img = np.full((H, W, 3), 255, np.uint8)
 
     def px(x, y):
-        return int(round(margin + (x - lo[0]) * ppm)), int(round(margin + (hi[1] - y) * ppm))
+        return round(margin + (x - lo[0]) * ppm), round(margin + (hi[1] - y) * ppm)
 
     ny, nx = counts.shape
     for j in range(ny):

@@ -74,7 +74,6 @@ def _text_edit(text: str, room_id: str, camera_id: str, calibration: dict, sourc
     _, cams = _get(room, "cameras")
     cam, _ = _find(cams, camera_id)
     if cam is None:  # append the camera to the room
-        entry = {"id": camera_id, "source": source, "calibration": calibration}
         if cams.flow_style or not cams.value:
             raise ValueError("flow-style camera list")
         first = cams.value[0]

@@ -59,7 +59,7 @@ def _normalized(cam: Camera, box: tuple[int, int, int, int], s: int) -> tuple[np
     return gx[r0:r1, c0:c1], gy[r0:r1, c0:c1]
 
 
-def _image_box(cam: Camera, tex: "PlanarTexture", s: int) -> tuple[int, int, int, int] | None:
+def _image_box(cam: Camera, tex: PlanarTexture, s: int) -> tuple[int, int, int, int] | None:
     """Supersampled pixel box (r0, r1, c0, c1) that holds the texture's image (its outline sampled densely)."""
     h, w = tex.image.shape
     edge = np.linspace(0.0, 1.0, 33)
@@ -202,9 +202,9 @@ def marker_textures(markers: MarkerSet, px_per_m: float = 600.0, sheet: float = 
     dictionary = aruco_dictionary(d.dictionary)
     for m in d.markers:
         size = m.size or d.size
-        cells = int(round(size * px_per_m))
+        cells = round(size * px_per_m)
         img = cv2.aruco.generateImageMarker(dictionary, m.id, cells, borderBits=1)
-        pad = int(round((sheet - 1) / 2 * cells))
+        pad = round((sheet - 1) / 2 * cells)
         img = cv2.copyMakeBorder(img, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
         R, t = m.frame()
         # marker image row axis points down the printed page: plane y = -row

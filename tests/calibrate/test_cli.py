@@ -124,7 +124,7 @@ def test_errors_reach_the_shell_without_a_traceback(work):
     (work / "bad.yaml").write_text("aruco: [\n")
     proc = subprocess.run([sys.executable, "-m", "services.cli", "calibrate", "extrinsics", str(work / "site.yaml"),
                            str(work / "cam1-floor.png"), "--room", "living", "--camera", "cam1", "--intrinsics",
-                           str(work / "cam1.yaml"), "--markers", str(work / "bad.yaml")], cwd=ROOT, capture_output=True, text=True)
+                           str(work / "cam1.yaml"), "--markers", str(work / "bad.yaml")], cwd=ROOT, capture_output=True, text=True, check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.startswith(f"eldercare calibrate extrinsics: {work / 'bad.yaml'}: YAML syntax error")
 

@@ -6,8 +6,8 @@ import json
 import cv2
 import numpy as np
 import pytest
-
 from helpers.simrun import run_scenario
+
 from services.calibrate.intrinsics import read_quality
 from services.common.camera import Camera
 from services.common.config import load_site
