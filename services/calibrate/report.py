@@ -28,6 +28,7 @@ from ..common.camera import Camera
 from ..common.config import Site
 from .extrinsics import (
     MAX_ITEM_M,
+    Assessment,
     Observation,
     assess,
     item_ray,
@@ -253,10 +254,10 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
         if tuple(o.image_size) != (cam.width, cam.height):
             cam = cam.scaled(*o.image_size)
         obs[cid], at_obs[cid] = o, cam
-    checked = {}
+    checked: Assessment | None = None
     if markers is not None and obs:
         checked = assess(obs, at_obs, markers, t["item_offset_cm"] / 100)
-    flagged = list(checked.flagged) if checked else []
+    flagged = list(checked.flagged) if checked is not None else []
     # per camera
     for cid, cam in site_cams.items():
         rec = records.get(cid)
@@ -287,7 +288,7 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
             if entry["reprojection_rms_px"] > limit:
                 rep.findings.append(Finding("redo", f"camera {cid}", f"its site calibration reprojects the markers it saw with "
                                             f"{entry['reprojection_rms_px']:.1f} px RMS (limit {limit:.1f} px): run extrinsics again"))
-        pose = checked.poses.get(cid) if checked else None
+        pose = checked.poses.get(cid) if checked is not None else None
         if pose is None:
             rep.findings.append(Finding("redo", f"camera {cid}", f"it sees {len(keys)} known marker(s); at least 2 (better 4, "
                                         "spread over its view of the floor) are needed to place it"))
@@ -307,7 +308,7 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
             for k in o.items(markers):
                 seen_by.setdefault(k, []).append(cid)
     limit_m = t["item_offset_cm"] / 100
-    if checked:
+    if checked is not None:
         for k, ch in sorted(checked.checks.items(), key=lambda kv: kv[0]):
             d = ch.to_json()
             d["flagged"] = k in flagged
