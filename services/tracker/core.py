@@ -105,6 +105,7 @@ class TrackerCore:
         points = np.concatenate([explorers, races.pop.reshape(-1, 3)])
         scores = self.fitness.evaluate(points, races.individual_ids(), colour_from=E)
         explorer_fit = self.fitness.explorer_fitness(scores, slice(0, E))
+        hot = np.flatnonzero(explorer_fit >= p.birth_threshold)  # explorers fit enough to found a race
         claims = None
         if R:
             support = self.fitness.race_support(scores, slice(E, None))  # (C, R*M)
@@ -127,7 +128,7 @@ class TrackerCore:
             C = len(self.rig.ids)
             motion = combine(scores.p_mov[:, E:].reshape(C, R, M).max(axis=2), scores.seen[:, E:].reshape(C, R, M).any(axis=2), False)
             # motion found by explorers close by also counts: the person set off again
-            moving = explorers[explorer_fit >= p.birth_threshold, :2]
+            moving = explorers[hot, :2]
             if len(moving):
                 d = moving[None] - races.position[:, None, :2]
                 motion = np.where(((d * d).sum(axis=2) < p.cover_radius_m ** 2).any(axis=1), 1.0, motion)
@@ -143,7 +144,7 @@ class TrackerCore:
             self._last_scores = (scores, E)
         claims = claims if R else None
         lost = self._deaths(t)
-        born = self._births(t, explorers, explorer_fit, scores, claims)
+        born = self._births(t, explorers, explorer_fit, scores, claims, hot)
         drift = None
         if len(races) and self._t_prev is not None and t > self._t_prev:
             dt = (t - self._t_prev) / max(1, p.iterations_per_frame)
@@ -370,7 +371,7 @@ class TrackerCore:
         return inside.any(axis=1)
 
     def _births(self, t: float, explorers: np.ndarray, fit: np.ndarray, scores: Scores,
-                claims: tuple[np.ndarray, np.ndarray] | None) -> list[int]:
+                claims: tuple[np.ndarray, np.ndarray] | None, hot: np.ndarray | None = None) -> list[int]:
         """The fittest explorer above the birth threshold that no race covers founds a new race.
 
         Two more conditions keep phantoms out: enough cameras must see the explorer
@@ -379,7 +380,7 @@ class TrackerCore:
         there (the 'ghost' where the silhouettes of two tracked people cross).
         """
         p, races = self.p, self.races
-        cand = np.flatnonzero(fit >= p.birth_threshold)
+        cand = np.flatnonzero(fit >= p.birth_threshold) if hot is None else hot
         if not len(cand) or len(races) >= p.max_races:
             return []
         need = min(p.birth_min_cameras, int(self.fitness.active.sum()))

@@ -140,10 +140,11 @@ class MaskIntegrals:
         pos = np.clip(np.searchsorted(self._ids, race), 0, len(self._ids) - 1)
         return np.where(self._ids[pos] == race, pos + 1, -1)
 
-    def counts(self, pix: np.ndarray, off: np.ndarray) -> np.ndarray:
-        """n x n box sums at flat pixel indices ``pix`` (C, N) of the slots ``off`` (C, N)."""
+    def counts(self, pix: np.ndarray, off: np.ndarray | None = None) -> np.ndarray:
+        """n x n box sums at flat pixel indices ``pix`` (C, N) of the slots ``off`` (C, N)
+        (``off`` None: ``pix`` already includes the slot offsets)."""
         f, n, s = self.flat, self.n, self.stride
-        i = off + pix
+        i = pix if off is None else off + pix
         return f[i + (n * s + n)] - f[i + n] - f[i + n * s] + f[i]
 
 
@@ -173,15 +174,15 @@ class FitnessModel:
         if not seen.any():  # no camera has a mask (all offline or settling)
             zero = np.zeros(seen.shape)
             return Scores(zero + 1.0 / self.area, None, None, seen, u, v, colour_from)
-        pix = np.where(seen, v * ig.stride + u, 0)
-        k = ig.counts(pix, np.where(seen, ig.offset[:, 0:1], 0))
+        pix = v * ig.stride + u
+        k = ig.counts(np.where(seen, pix + ig.offset[:, 0:1], 0))  # unseen: slot 0, pixel 0 (ignored)
         p_mov = np.maximum(1, k) / self.area  # eq. 2
         p_col = has_colour = None
         if race is not None and ig.layers:
             layer = ig.layer_of(np.asarray(race, np.int64))
             off = np.where(layer >= 0, ig.offset[:, np.maximum(layer, 0)], -1)  # (C, N - colour_from)
             has_colour = seen[:, colour_from:] & (off >= 0)
-            c = ig.counts(np.where(has_colour, pix[:, colour_from:], 0), np.where(has_colour, off, 0))
+            c = ig.counts(np.where(has_colour, pix[:, colour_from:] + off, 0))
             p_col = np.maximum(1, c) / self.area  # eq. 5
         return Scores(p_mov, p_col, has_colour, seen, u, v, colour_from)
 
