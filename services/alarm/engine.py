@@ -225,8 +225,10 @@ class AlarmEngine:
         """A track merged into another one on the same person: that one carries on what it carried.
 
         False (the track is then treated as lost, as before) when the one it merged into is not
-        known here, or already carries a fall alarm of its own, or carries away a fall alarm while
-        it is up: a standing person (a helper kneeling by the fallen one) must not cancel it.
+        known here, or already carries a fall alarm of its own, or is up while the merged track
+        still lay there: a standing person (a helper kneeling by the fallen one) whose race
+        swallowed the fallen one's must not cancel it. A merged track that had risen itself
+        before it merged hands its alarm on (the person it followed got up).
         """
         w, heir = rs.watches.get(tr.id), rs.watches.get(tr.merged_into)
         if heir is None:
@@ -234,7 +236,7 @@ class AlarmEngine:
         if w is None:
             return True
         alarm = self.alarms.get(w.fall) if w.fall else None
-        if alarm is not None and (heir.fall is not None or not heir.detector.low):
+        if alarm is not None and (heir.fall is not None or (not heir.detector.low and w.detector.recent_z < w.detector.up_level)):
             return False
         rs.watches.pop(tr.id)
         if alarm is not None:

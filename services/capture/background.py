@@ -161,10 +161,9 @@ class PaperBackground(MotionDetector):
         if self.p.min_blob_px > 9:  # the opening already removed anything smaller than 3x3
             mask = _drop_small_blobs(mask, self.p.min_blob_px)
         updated = False
-        if self.p.ghost_s > 0 or self.p.learned_ghost_s > 0:
-            if self._last_moving is None or self._last_moving.shape != mask.shape:
-                self._last_moving = np.full(mask.shape, t, np.float32)
-            self._last_moving[cv2.dilate(frame_moving, _KERNEL, iterations=2).view(bool)] = t
+        if self._last_moving is None or self._last_moving.shape != mask.shape:
+            self._last_moving = np.full(mask.shape, t, np.float32)
+        self._last_moving[cv2.dilate(frame_moving, _KERNEL, iterations=2).view(bool)] = t
         if self._samples is not None:
             self._bootstrap(image, t, mask, frame_moving)
             if self._samples is not None:
@@ -187,10 +186,23 @@ class PaperBackground(MotionDetector):
         """Eq. 3, except where things move right now (and where the caller protects)."""
         new = cv2.addWeighted(self.background, self.p.alpha, image, 1.0 - self.p.alpha, 0.0)
         self._keep_moving(new, self.background, mask, frame_moving, protect)
+        # a still person (or their legs, where colour does not protect) taken into the background:
+        # remembered, so that the floor behind them comes back as soon as they get up and go
+        changed = new != self.background
+        self._remember(mask.view(bool) & (changed.any(axis=2) if changed.ndim == 3 else changed), self.background)
         self.background = new
         self.last_update = t
         self.updates += 1
-        self._absorbed = self._prior = None  # the paper's update takes over from here
+
+    def _remember(self, absorbed: np.ndarray, old: np.ndarray) -> None:
+        """Note pixels about to be absorbed and the background they had (the first one, if absorbed again)."""
+        if not absorbed.any():
+            return
+        if self._absorbed is None:
+            self._absorbed, self._prior = np.zeros(absorbed.shape, bool), old.copy()
+        first = absorbed & ~self._absorbed
+        np.copyto(self._prior, old, where=first[:, :, None] if old.ndim == 3 else first)
+        self._absorbed |= absorbed
 
 
     def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None,
@@ -215,11 +227,7 @@ class PaperBackground(MotionDetector):
         if not still.any():
             return False
         bg = self.background.copy()
-        if self._absorbed is None:
-            self._absorbed, self._prior = np.zeros(still.shape, bool), bg.copy()
-        first = still & ~self._absorbed  # the prior is the background before the *first* absorption
-        np.copyto(self._prior, bg, where=first[:, :, None] if bg.ndim == 3 else first)
-        self._absorbed |= still
+        self._remember(still, bg)
         np.copyto(bg, image, where=still[:, :, None] if bg.ndim == 3 else still)
         self.background = bg
         self.ghosts_absorbed += 1
@@ -235,7 +243,7 @@ class PaperBackground(MotionDetector):
         """
         if self._absorbed is None:
             return False
-        wait = max(self.p.learned_ghost_s, self.p.ghost_s)
+        wait = max(self.p.learned_ghost_s, self.p.ghost_s, 1.0)
         back = self._absorbed & ~self._moving(image, self._prior).view(bool) & (self._last_moving < t - wait)
         if not back.any():
             return False

@@ -29,6 +29,16 @@ from .fitness import CameraRig, FitnessModel, Scores, combine
 from .races import RaceInfo, Races
 
 
+# centre probe (see TrackerCore._probe_centres): a 0.8 m square grid of 5 cm, at 50 % and 75 %
+# of the person's height; a point is inside the person where the motion fitness saturates
+CENTRE_PROBE_HALF_M = 0.4
+CENTRE_PROBE_STEP_M = 0.05
+CENTRE_PROBE_LEVELS = (0.5, 0.75)
+CENTRE_PROBE_SATURATION = 0.9
+CENTRE_PROBE_MIN_POINTS = 6
+CENTRE_PROBE_SPEED = 0.3  # m/s: faster races are walking people, left to the race mean
+
+
 @dataclass
 class TrackerOutput:
     t: float
@@ -184,13 +194,56 @@ class TrackerCore:
         # ROIs and cells are read by capture in the real (distorted) image
         uv = np.stack([np.rint(self.rig.project_image(c, pts)) for c in range(C)]).astype(np.int64).reshape(C, R, M, 2)
         tops = self._probe_tops()
+        centres = self._probe_centres(tops) if self.p.centre_probe else np.full((len(races), 2), np.nan)
+        found = ~np.isnan(centres).any(axis=1)
+        if found.any():  # the head is narrow: probe the top again through the middle of the person
+            tops = np.where(found, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2])), tops)
         people = self._person_boxes()
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
+            info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
+
+    def _probe_centres(self, tops: np.ndarray) -> np.ndarray:
+        """(R, 2) x-y centre of each upright, slow race's person (nan where not probed).
+
+        Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
+        nothing pulls a race to the middle of its person: one that lagged behind someone who
+        stopped stays off-centre by up to the hull's half-width.  The centre of the saturated
+        part of a horizontal grid round the race, at chest and waist height, is the hull's
+        middle.  Motion only (colour masks also hold arms and the floor near feet); grid points
+        nearer another race are not this race's; people lying down (long hulls) and walking
+        (frame differencing trails them) are left to the race mean.
+        """
+        races, p = self.races, self.p
+        R = len(races)
+        out = np.full((R, 2), np.nan)
+        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
+        probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < CENTRE_PROBE_SPEED))
+        if not len(probe) or self.fitness.active.sum() < 2:
+            return out
+        g = np.arange(-CENTRE_PROBE_HALF_M, CENTRE_PROBE_HALF_M + 1e-9, CENTRE_PROBE_STEP_M)
+        gx, gy = np.meshgrid(g, g)
+        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        G, L = len(grid), len(CENTRE_PROBE_LEVELS)
+        pts = np.empty((len(probe), L, G, 3))
+        pts[..., :2] = races.position[probe, None, None, :2] + grid[None, None]
+        pts[..., 2] = (np.asarray(CENTRE_PROBE_LEVELS)[None, :] * tops[probe, None])[:, :, None]
+        flat = pts.reshape(-1, 3)
+        s = self.fitness.evaluate(flat)
+        fit = combine(s.p_mov, s.seen, False).reshape(len(probe), L * G)
+        ok = (fit >= CENTRE_PROBE_SATURATION) & (s.seen.sum(axis=0) >= 2).reshape(len(probe), L * G)
+        xy = pts[..., :2].reshape(len(probe), L * G, 2)
+        if R > 1:  # a grid point nearer another race belongs to that one
+            d = ((xy[:, :, None, :] - races.position[None, None, :, :2]) ** 2).sum(axis=-1)  # (P, L*G, R)
+            ok &= d.argmin(axis=2) == probe[:, None]
+        n = ok.sum(axis=1)
+        centre = (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
+        out[probe] = np.where(n[:, None] >= CENTRE_PROBE_MIN_POINTS, centre, np.nan)
+        return out
 
     def _person_boxes(self) -> list[list[tuple[int, int, int, int] | None]]:
         """Per camera and race, the box in the real (distorted) image of a column of
@@ -214,7 +267,7 @@ class TrackerCore:
             out.append(boxes)
         return out
 
-    def _probe_tops(self) -> np.ndarray:
+    def _probe_tops(self, xy: np.ndarray | None = None) -> np.ndarray:
         """Height of the top of each race's person, probed along a vertical column at its x-y.
 
         The column is evaluated with the race's own fitness (motion + its colour) and with motion
@@ -228,7 +281,7 @@ class TrackerCore:
         z = np.arange(0.0, self.hi[2] + 1e-9, step)
         K = len(z)
         pts = np.empty((R, K, 3))
-        pts[:, :, :2] = races.position[:, None, :2]
+        pts[:, :, :2] = (races.position[:, :2] if xy is None else xy)[:, None, :]
         pts[:, :, 2] = z[None]
         s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(races.ids, K))
         # motion covers the whole moving body (head included), colour only the clothes: the
@@ -410,6 +463,8 @@ class TrackerCore:
 
     def _track(self, r: RaceInfo, t: float, position: np.ndarray, velocity: np.ndarray, best: float) -> Track:
         x, y, z = position + self.p.lead_s * np.array([velocity[0], velocity[1], 0.0])
+        if r.centre is not None:
+            x, y = float(r.centre[0]), float(r.centre[1])
         z = self.published_z(r, z)
         vx, vy, vz = velocity
         return Track(r.id, float(x), float(y), float(z), float(vx), float(vy), float(vz), best,

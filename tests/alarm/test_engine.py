@@ -296,3 +296,12 @@ def test_a_track_that_went_silent_does_not_inherit_the_alarm_of_one_getting_up(e
     assert [c.track_id for c in changes if c.alarm_id == first] == [1, 1]
     # the silent track itself is, once it times out, a track lost near the floor: an alarm of its own
     assert [(c.track_id, c.state) for c in changes if c.alarm_id != first][:1] == [(2, "suspected")]
+
+
+def test_a_low_track_that_rose_and_merged_into_a_standing_one_hands_over_its_alarm(engine):
+    # a short-lived race on the floor (the ghost of someone's legs, say) goes low, then rises
+    # onto the person standing nearby and merges into them: nobody lies there, nothing to confirm
+    people = [Person(1, (2.6, 2.0), [(0.0, LYING), (4.0, LYING), (5.0, STANDING)], dies=6.0, merged_into=2),
+              Person(2, (2.8, 2.0), [(0.0, STANDING)])]
+    changes = run(engine, stream(people, until=40.0))
+    assert states(changes) == ["suspected", "cancelled"], changes

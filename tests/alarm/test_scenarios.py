@@ -34,6 +34,14 @@ def test_a_fall_half_hidden_behind_the_sofa_is_confirmed():
     assert abs(confirmed[0]["t"] - (floor + DWELL)) <= 1.0
 
 
+def test_getting_up_after_the_background_absorbed_a_sitter_raises_no_alarm():
+    # the paper's update (beta, 4 min; 15 s here) absorbs the sitter; their legs must leave no
+    # ghost on the floor that a race could take for someone lying there
+    run = run_scenario("sit-armchair-getup", 75, alarms=True, rules={"fall": {"dwell_s": DWELL}}, capture={"beta_s": 15.0})
+    assert alarms(run, "confirmed") == [], run.alarms
+    assert run.summary["longest_false_track_s"] <= 3.0
+
+
 @pytest.mark.parametrize("scenario, seconds", [("crouch-pickup", 25), ("lie-bed", 45), ("lie-sofa", 45)])
 def test_ordinary_life_raises_no_alarm(scenario, seconds):
     run = run_scenario(scenario, seconds, alarms=True, rules={"fall": {"dwell_s": DWELL}})

@@ -139,3 +139,19 @@ def test_an_absorbed_still_person_who_leaves_gets_the_earlier_background_back():
     assert cover[211] > 0.5  # just gone: the absorbed person differs from the frame (a ghost)
     assert max(cover[i] for i in range(210 + int(2.5 * FPS), 210 + int(5 * FPS))) < 0.02  # healed at once
     assert det.updates == 0
+
+
+def test_a_person_absorbed_by_the_papers_update_leaves_no_ghost_when_they_go():
+    """Eq. 3 absorbs someone who sits still (as in the paper); when they get up and go, the floor
+    and wall that the update overwrote show again and come back at once, not a beta later."""
+    room = Room()
+    det = PaperBackground(CaptureParams(bootstrap_s=0.0, beta_s=5.0))
+    person_px = room.render([Person(x=120, y=215)])[1] > 0
+    sits = lambda i: [Person(x=120, y=215)] if 15 <= i < 90 else []  # noqa: E731
+    cover = {}
+    for i in range(90 + int(3.5 * FPS)):
+        img, _ = room.render(sits(i))
+        cover[i] = (det.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
+    assert det.updates == 1 and cover[85] < 0.05  # absorbed by the update at 5 s
+    assert cover[91] > 0.5  # just gone: the ghost
+    assert max(cover[i] for i in range(90 + int(2 * FPS), 90 + int(3.5 * FPS))) < 0.02  # back before the next update

@@ -38,6 +38,7 @@ class TrackerParams(Model):
     merge_after_s: float = Field(1.0, ge=0.0, description="Races closer than merge_radius_m for this long merge (people crossing stay apart).")
     max_races: int = Field(8, ge=1, description="At most this many tracking races in a room.")
     iterations_per_frame: int = Field(1, ge=1, description="Iterations of the evolutive algorithm per set of masks.")
+    centre_probe: bool = Field(True, description="For a person standing or sitting (not walking, not lying), publish the x-y of the middle of their visual hull, probed once per frame, instead of the race's fitness-weighted mean (inside the hull the fitness saturates, so a race that lagged behind someone who stopped stays off-centre). false: the paper's mean.")
     position_model: Literal["torso", "mean"] = Field(
         "torso", description="Height of the published point: 'mean' is the paper's fitness-weighted mean (the middle of the visual hull); 'torso' estimates the torso centre from the top of the race (see docs/TRACKER.md).")
     head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person...")
