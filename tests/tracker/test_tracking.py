@@ -113,3 +113,21 @@ def test_capture_is_told_where_each_tracked_person_is_in_every_camera():
                 assert x0 <= u <= x1 and y0 <= v <= y1, (cid, (u, v), (x0, y0, x1, y1))
                 checked += 1
     assert checked > 100
+
+
+def test_two_people_side_by_side_are_two_tracks_again_soon_after_they_part():
+    """Paper IV: people close together may share one race; once they part they must split."""
+    run = run_scenario("side-by-side", 16)
+
+    def gap(truth):
+        a, b = (np.array(p["torso"][:2]) for p in truth)
+        return float(np.linalg.norm(a - b))
+
+    parted = next(t for t, _, truth in run.steps if t > 5.0 and gap(truth) > 0.8)  # 0.35 m apart until then
+    for t, tracks, truth in run.steps:
+        if t < parted + 1.5:
+            continue
+        for p in truth:
+            d = [np.linalg.norm(np.subtract([tr["x"], tr["y"]], p["torso"][:2])) for tr in tracks]
+            assert d and min(d) < 0.3, f"{p['id']} not tracked at {t:.1f} s ({parted:.1f} s: parted)"
+        assert len(tracks) == 2, (t, tracks)
