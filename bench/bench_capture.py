@@ -99,25 +99,40 @@ def file_streams(frames, seconds: float = 10.0) -> tuple[float, float]:
     return rate, rate / FPS
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--frames", type=int, default=300, help="frames of the walk scenario (default 300 = 20 s)")
-    args = ap.parse_args()
+def measure(n_frames: int = 300, stream_seconds: float = 10.0) -> dict:
+    """Every number of this benchmark as a dict (times in ms, bytes per message and per second)."""
     one_core()
-    frames = render(args.frames)
+    frames = render(n_frames)
     skip = int(5 * FPS)  # past the 4 s background bootstrap (its one-off median is timed in the max)
+    out: dict = {"frames": n_frames, "timed_from_frame": skip, "processing": {}}
     for size in ((320, 240), (640, 480)):
         model = race_model(frames, size)
         times, sizes = run_core(frames, size, model)
         t = np.array(times[skip:]) * 1000
-        print(f"processing + compression at {size[0]}x{size[1]}: mean {t.mean():.3f} ms, median {np.median(t):.3f} ms, "
-              f"p95 {np.percentile(t, 95):.3f} ms, max over all frames {max(times) * 1000:.2f} ms")
+        out["processing"][f"{size[0]}x{size[1]}"] = {
+            "mean_ms": round(float(t.mean()), 3), "median_ms": round(float(np.median(t)), 3),
+            "p95_ms": round(float(np.percentile(t, 95)), 3), "max_ms": round(max(times) * 1000, 2)}
         if size == (320, 240):
-            rate = statistics.mean(sizes[skip:]) * FPS
-            print(f"bus bytes per camera at 320x240@15 fps (motion + histograms + 1 race mask + header): "
-                  f"{statistics.mean(sizes[skip:]):.0f} B/message, {rate / 1000:.1f} KB/s")
-    rate, streams = file_streams(frames)
-    print(f"640x480 MJPG file decoded + processed at 320x240: {rate:.0f} frames/s on one core = {streams:.1f} streams of 15 fps")
+            msg = statistics.mean(sizes[skip:])
+            out["bus"] = {"bytes_per_message": round(msg), "bytes_per_s": round(msg * FPS), "fps": FPS}
+    rate, streams = file_streams(frames, stream_seconds)
+    out["file_streams"] = {"frames_per_s": round(rate), "streams_15fps": round(streams, 1), "seconds": stream_seconds}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=300, help="frames of the walk scenario (default 300 = 20 s)")
+    args = ap.parse_args()
+    r = measure(args.frames)
+    for size, t in r["processing"].items():
+        print(f"processing + compression at {size}: mean {t['mean_ms']:.3f} ms, median {t['median_ms']:.3f} ms, "
+              f"p95 {t['p95_ms']:.3f} ms, max over all frames {t['max_ms']:.2f} ms")
+    b = r["bus"]
+    print(f"bus bytes per camera at 320x240@15 fps (motion + histograms + 1 race mask + header): "
+          f"{b['bytes_per_message']:.0f} B/message, {b['bytes_per_s'] / 1000:.1f} KB/s")
+    f = r["file_streams"]
+    print(f"640x480 MJPG file decoded + processed at 320x240: {f['frames_per_s']:.0f} frames/s on one core = {f['streams_15fps']:.1f} streams of 15 fps")
 
 
 if __name__ == "__main__":

@@ -27,11 +27,8 @@ from notify.conftest import fall, site_data, write_site  # noqa: E402
 from notify.harness import AlarmApiStub, Publisher, wait_subscribed  # noqa: E402
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--alarms", type=int, default=30)
-    ap.add_argument("--interval", type=float, default=0.3, help="seconds between alarms")
-    args = ap.parse_args()
+def measure(alarms: int = 30, interval: float = 0.3) -> dict:
+    """Latencies (ms) from publishing a confirmed alarm to the first Twilio request: median, p95, max."""
     router = Router(free_port())
     router.start()
     with tempfile.TemporaryDirectory() as tmp, FakeTwilio() as fake, AlarmApiStub() as alarm_api:
@@ -49,7 +46,7 @@ def main() -> None:
             wait_subscribed(f"http://127.0.0.1:{port}")
             pub.publish_until(fall("confirmed", "warm-up"), lambda: fake.requests)  # routes are in place
             latencies = []
-            for i in range(args.alarms):
+            for i in range(alarms):
                 alarm_id = f"bench-{i}"
                 t0 = time.time()
                 pub.publish(fall("confirmed", alarm_id))
@@ -61,17 +58,30 @@ def main() -> None:
                     first = min(hits) if hits else None
                     time.sleep(0.002)
                 if first is None:
-                    raise SystemExit(f"alarm {alarm_id}: no Twilio request within 10 s")
+                    raise RuntimeError(f"alarm {alarm_id}: no Twilio request within 10 s")
                 latencies.append(first - t0)
-                time.sleep(args.interval)
+                time.sleep(interval)
         finally:
             pub.close()
             stop(proc)
             router.stop()
     ms = sorted(x * 1000 for x in latencies)
     p95 = ms[min(len(ms) - 1, int(round(0.95 * (len(ms) - 1))))]
-    print(f"confirmed alarm -> first Twilio request, {len(ms)} alarms: median {statistics.median(ms):.1f} ms, "
-          f"p95 {p95:.1f} ms, max {ms[-1]:.1f} ms (target <= 1000 ms)")
+    return {"alarms": len(ms), "median_ms": round(statistics.median(ms), 1), "p95_ms": round(p95, 1), "max_ms": round(ms[-1], 1),
+            "latencies_ms": [round(x, 2) for x in ms]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--alarms", type=int, default=30)
+    ap.add_argument("--interval", type=float, default=0.3, help="seconds between alarms")
+    args = ap.parse_args()
+    try:
+        r = measure(args.alarms, args.interval)
+    except RuntimeError as e:
+        raise SystemExit(str(e))
+    print(f"confirmed alarm -> first Twilio request, {r['alarms']} alarms: median {r['median_ms']:.1f} ms, "
+          f"p95 {r['p95_ms']:.1f} ms, max {r['max_ms']:.1f} ms (target <= 1000 ms)")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,27 @@ import cv2  # noqa: E402
 from services.sim.world import Simulation  # noqa: E402
 
 
+def measure(scenario: str = "cross-2", camera: str = "cam1", n_frames: int = 300, start: float = 2.0, truth: bool = False) -> dict:
+    """Frames per second of one simulated camera (wall and process CPU time)."""
+    cv2.setNumThreads(1)
+    sim = Simulation(scenario)
+    for cid in sim.camera_ids:
+        sim.render(cid, 0)  # pre-render the static rooms
+    first = int(start * sim.fps)
+    frames = range(first, min(first + n_frames, sim.frame_count()))
+    t0, cpu = time.perf_counter(), time.process_time()
+    for i in frames:
+        sim.render(camera, i)
+        if truth:
+            sim.truth(i)
+    took, cpu = time.perf_counter() - t0, time.process_time() - cpu
+    cam = sim.camera(camera)
+    people = sum(p.present for p in sim._pose_cache(frames[-1]))
+    return {"scenario": scenario, "camera": camera, "size": f"{cam.width}x{cam.height}", "people": people,
+            "frames": len(frames), "truth": truth, "wall_s": round(took, 3), "fps_wall": round(len(frames) / took),
+            "fps_cpu": round(len(frames) / cpu)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="cross-2")
@@ -27,23 +48,10 @@ def main() -> None:
     ap.add_argument("--start", type=float, default=2.0, help="first frame's time (s)")
     ap.add_argument("--truth", action="store_true", help="also compute the ground truth of every frame (all cameras)")
     args = ap.parse_args()
-    cv2.setNumThreads(1)
-    sim = Simulation(args.scenario)
-    for cid in sim.camera_ids:
-        sim.render(cid, 0)  # pre-render the static rooms
-    first = int(args.start * sim.fps)
-    frames = range(first, min(first + args.frames, sim.frame_count()))
-    start, cpu = time.perf_counter(), time.process_time()
-    for i in frames:
-        sim.render(args.camera, i)
-        if args.truth:
-            sim.truth(i)
-    took, cpu = time.perf_counter() - start, time.process_time() - cpu
-    cam = sim.camera(args.camera)
-    people = sum(p.present for p in sim._pose_cache(frames[-1]))
-    print(f"{args.scenario} {args.camera} {cam.width}x{cam.height}, {people} people in view: "
-          f"{len(frames)} frames in {took:.2f}s wall = {len(frames) / took:.0f} frames/s, "
-          f"{len(frames) / cpu:.0f} frames/s of CPU time{' (with truth)' if args.truth else ''}")
+    r = measure(args.scenario, args.camera, args.frames, args.start, args.truth)
+    print(f"{r['scenario']} {r['camera']} {r['size']}, {r['people']} people in view: "
+          f"{r['frames']} frames in {r['wall_s']:.2f}s wall = {r['fps_wall']} frames/s, "
+          f"{r['fps_cpu']} frames/s of CPU time{' (with truth)' if r['truth'] else ''}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,469 @@
+"""docs/BENCHMARKS.md from bench/results/*.json (written by bench/run.py).
+
+    .venv/bin/python bench/report.py            # re-render the doc from the stored results
+
+Every table says which command produced it, in which mode, when and on what machine; a
+section whose benchmark failed shows the error instead of numbers, and one never run says so.
+The explanatory prose lives here, next to the tables it explains.
+"""
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+from pathlib import Path
+from typing import Any, Iterable
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "results"
+PICTURES = ROOT / "docs" / "bench"
+
+# (section key, title) in the order of the doc
+SECTIONS = [
+    ("accuracy", "Tracking accuracy over the scenario library"),
+    ("falls", "Fall detection"),
+    ("tracker_speed", "Tracker speed"),
+    ("paper_loop", "Speed-up over the 2009 method as a Python loop"),
+    ("capture", "Capture"),
+    ("simulator", "Simulator"),
+    ("alarm", "Alarm"),
+    ("notify", "Notify"),
+    ("system", "Whole system: memory, bus bandwidth, rooms per box, end-to-end latency"),
+    ("pictures", "Pictures"),
+]
+
+
+# ------------------------------------------------------------------ helpers
+def load_results(directory: Path = RESULTS) -> dict[str, dict]:
+    out = {}
+    for p in sorted(Path(directory).glob("*.json")):
+        try:
+            out[p.stem] = json.loads(p.read_text())
+        except ValueError as e:
+            out[p.stem] = {"section": p.stem, "ok": False, "error": f"unreadable {p.name}: {e}"}
+    return out
+
+
+def cm(m: float | None) -> str:
+    return "–" if m is None or m != m else f"{m * 100:.1f} cm"
+
+
+def pct(x: float | None) -> str:
+    return "–" if x is None else f"{x * 100:.0f} %"
+
+
+def table(header: list[str], rows: Iterable[Iterable[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def machine_line(rec: dict) -> str:
+    m = rec.get("machine") or {}
+    load = m.get("load_avg")
+    return (f"mode **{rec.get('mode', '?')}**, {rec.get('date', '?')}, {m.get('cpu', '?')} × {m.get('cores', '?')} cores"
+            + (f", load average {load[0]}" if load else "") + f", took {rec.get('wall_s', '?')} s")
+
+
+def provenance(rec: dict) -> str:
+    return f"    {rec.get('command', '?')}\n\n{machine_line(rec)}."
+
+
+def failure(rec: dict | None, command: str) -> str | None:
+    """The text of a section that has no numbers to show, or None."""
+    if rec is None:
+        return f"**Not run yet.** Run `{command}`."
+    if rec.get("error"):
+        tb = rec.get("traceback", "").rstrip()
+        return (f"**FAILED** ({machine_line(rec)}): `{rec['error']}`\n\n    {rec.get('command', command)}"
+                + ("\n\n```\n" + tb + "\n```" if tb else ""))
+    return None
+
+
+# ------------------------------------------------------------------ fall scoring (pure, on result rows)
+def fall_rows(rows: list[dict]) -> list[dict]:
+    """Per scenario: expected, when the faller reached the floor, what ours and each aspect-ratio
+    camera confirmed, and which of those are false alarms."""
+    out = []
+    for r in rows:
+        positive = bool(r.get("expect", {}).get("fall_alarm"))
+        floors = [e["t"] for e in r.get("events", []) if e["kind"] == "reached_floor"]
+        floor = min(floors) if floors else None
+        res = {"scenario": r["scenario"], "seed": r.get("seed", 0), "positive": positive, "floor": floor,
+               "seconds": r["seconds"], "dwell_s": r["dwell_s"], "mode": r.get("mode"), "kept": r.get("kept_from_earlier_run", False),
+               "expect_cancelled": bool(r.get("expect", {}).get("alarm_cancelled"))}
+        res["ours"] = _judge(r["ours"]["alarms"], positive, floor)
+        res["ours"]["cancelled"] = any(a["kind"] == "fall" and a["state"] == "cancelled" for a in r["ours"]["alarms"])
+        res["ours"]["other_confirmed"] = sorted({a["kind"] for a in r["ours"]["alarms"] if a["kind"] != "fall" and a["state"] == "confirmed"})
+        res["aspect_ratio"] = {c: _judge(ch, positive, floor) for c, ch in sorted(r.get("aspect_ratio", {}).items())}
+        out.append(res)
+    return out
+
+
+def _judge(changes: list[dict], positive: bool, floor: float | None) -> dict:
+    confirmed = sorted(a["t"] for a in changes if a.get("kind") == "fall" and a.get("state") == "confirmed")
+    if positive and floor is not None:
+        hits = [t for t in confirmed if t >= floor - 0.5]
+        detected = bool(hits)
+        false = len(confirmed) - (1 if detected else 0)
+        return {"detected": detected, "confirmed": confirmed, "delay_s": round(hits[0] - floor, 2) if hits else None, "false_alarms": false}
+    return {"detected": False, "confirmed": confirmed, "delay_s": None, "false_alarms": len(confirmed)}
+
+
+def fall_metrics(frows: list[dict]) -> dict:
+    """Sensitivity, specificity, delays and false alarms per simulated hour for ours, each
+    aspect-ratio camera alone, and the aspect-ratio cameras OR-ed together."""
+    pos = [r for r in frows if r["positive"]]
+    neg = [r for r in frows if not r["positive"]]
+    neg_hours = sum(r["seconds"] for r in neg) / 3600
+
+    def metrics(judge) -> dict:
+        js_pos = [judge(r) for r in pos]
+        js_neg = [judge(r) for r in neg]
+        delays = [j["delay_s"] for j in js_pos if j["delay_s"] is not None]
+        dwell = [r["dwell_s"] for r, j in zip(pos, js_pos) if j["delay_s"] is not None]
+        false = sum(j["false_alarms"] for j in js_neg + js_pos)
+        return {"sensitivity": sum(j["detected"] for j in js_pos) / len(pos) if pos else None,
+                "specificity": sum(j["false_alarms"] == 0 for j in js_neg) / len(neg) if neg else None,
+                "positives": len(pos), "negatives": len(neg),
+                "median_delay_s": round(statistics.median(delays), 2) if delays else None,
+                "max_delay_s": round(max(delays), 2) if delays else None,
+                "median_delay_minus_dwell_s": round(statistics.median(d - w for d, w in zip(delays, dwell)), 2) if delays else None,
+                "false_alarms": false, "false_alarms_ordinary": sum(j["false_alarms"] for j in js_neg),
+                "false_per_hour_ordinary": round(sum(j["false_alarms"] for j in js_neg) / neg_hours, 2) if neg_hours else None}
+
+    cams = sorted({c for r in frows for c in r["aspect_ratio"]})
+    out = {"ours": metrics(lambda r: r["ours"]), "ordinary_hours": round(neg_hours, 3)}
+    for c in cams:
+        out[f"aspect_ratio {c}"] = metrics(lambda r, c=c: r["aspect_ratio"].get(c, _judge([], r["positive"], r["floor"])))
+
+    def any_cam(r):
+        js = list(r["aspect_ratio"].values())
+        det = [j for j in js if j["detected"]]
+        return {"detected": bool(det), "delay_s": min((j["delay_s"] for j in det), default=None),
+                "false_alarms": max((j["false_alarms"] for j in js), default=0), "confirmed": []}
+
+    if cams:
+        out["aspect_ratio any camera"] = metrics(any_cam)
+    return out
+
+
+# ------------------------------------------------------------------ sections
+def s_accuracy(rec: dict | None) -> str:
+    cmd = ".venv/bin/python bench/run.py --quick --only accuracy"
+    head = """Each scenario of `services/sim/scenarios/` rendered by the simulator (4 cameras in the upper
+corners, 320x240, 15 fps), run through the real capture and tracker cores in lockstep (the
+pipeline of `eldercare replay`, `bench/baselines/common.py`) and scored against each person's
+torso centre (`services/replay/evaluate.py`: one-to-one matching within 0.75 m; the first 2 s,
+while capture learns its background, are not scored; an identity switch must hold 0.5 s).
+
+Baseline beside ours, on the very masks our tracker got: **blob triangulation**
+(`bench/baselines/triangulate.py`): per camera the motion mask's connected components, their
+centroids triangulated over every camera pair with `cv2.triangulatePoints`, ghosts removed by
+the other cameras, nearest-neighbour tracking; its height is placed at the torso by the
+tracker's own rule so the 3D errors compare like with like. Each cell is **ours / baseline**.
+Quick mode scores the first seconds of each scene (column "scored"); full mode the whole
+scene. Targets: median ≤ 10 cm and p95 ≤ 20 cm for 1-3 people, no identity switch when people
+cross, no phantom over 2 s in an empty room."""
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    res = rec["results"]
+    rows = sorted(res["rows"], key=lambda r: (r["scenario"], r.get("seed", 0)))
+    body = [head, provenance(rec)]
+    t = []
+    for r in rows:
+        o, b = r["ours"], r["triangulation"]
+        name = r["scenario"] + (f" (seed {r['seed']})" if r.get("seed") else "")
+        if r.get("kept_from_earlier_run"):
+            name += f" ¹"
+        t.append([name, f"{r['seconds']:g} / {r['scenario_seconds']:g} s", r["people"],
+                  f"{cm(o['median_error_m'])} / {cm(b['median_error_m'])}", f"{cm(o['p95_error_m'])} / {cm(b['p95_error_m'])}",
+                  f"{o['identity_switches']} / {b['identity_switches']}", f"{pct(o['tracked_fraction'])} / {pct(b['tracked_fraction'])}",
+                  f"{o['longest_false_track_s']:g} / {b['longest_false_track_s']:g} s"])
+    body.append(table(["scenario", "scored", "people", "median 3D error", "p95", "identity switches", "tracked", "longest false track"], t))
+    kept = [r for r in rows if r.get("kept_from_earlier_run")]
+    if kept:
+        body.append("¹ not run by this command: kept from an earlier run — " + "; ".join(
+            f"{r['scenario']}: mode {r.get('mode')}, {r.get('date', '?')}" for r in kept) + ".")
+    agg = _aggregate(rows)
+    if agg:
+        body.append("Over all scored frames of the rows above (median of the per-scenario medians, mean of the "
+                    "p95s, sum of switches):\n\n" + table(["", "median 3D error", "mean p95", "identity switches", "mean tracked"], agg))
+    for e in res.get("errors", []):
+        body.append(f"**FAILED** scenario {e['scenario']} (seed {e['seed']}): `{e['error']}`\n\n```\n{e.get('traceback', '').rstrip()}\n```")
+    return "\n\n".join(body)
+
+
+def _aggregate(rows: list[dict]) -> list[list]:
+    out = []
+    for key, label in (("ours", "ours"), ("triangulation", "blob triangulation")):
+        ss = [r[key] for r in rows if r[key]["median_error_m"] == r[key]["median_error_m"] and r[key]["tracked_fraction"] is not None]
+        if not ss:
+            continue
+        out.append([label, cm(statistics.median(s["median_error_m"] for s in ss)), cm(statistics.mean(s["p95_error_m"] for s in ss)),
+                    sum(s["identity_switches"] for s in ss), pct(statistics.mean(s["tracked_fraction"] for s in ss))])
+    return out
+
+
+def s_falls(rec: dict | None) -> str:
+    head = """From the same runs as the accuracy table: our alarm engine on our tracks, against the
+**single-camera bounding-box aspect-ratio detector** of the classic literature
+(`bench/baselines/aspect_ratio.py`: the largest blob of one camera's motion mask wider than tall
+→ suspected, for the dwell → confirmed), run on each camera alone and, generously, on the 4
+cameras OR-ed. Positives are the scenarios whose `expect.fall_alarm` is true; every other
+scenario (fall-getup included: its alarm must be cancelled, not confirmed) is a negative.
+Detected: a confirmed fall alarm at or after the moment the faller reached the floor (the
+simulator's `reached_floor` event); every other confirmed fall alarm is a false alarm. Delay:
+reached the floor → confirmed, which contains the dwell. Both detectors use the same dwell:
+**10 s in quick mode** (`rules={"fall": {"dwell_s": 10}}`; 30 s for fall-getup, whose faller is
+up after 20 s) and the default **60 s in full mode**."""
+    cmd = ".venv/bin/python bench/run.py --quick --only accuracy"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    rows = rec["results"]["rows"]
+    fr = fall_rows(rows)
+    m = fall_metrics(fr)
+    body = [head, provenance(rec)]
+    mt = []
+    for k, v in m.items():
+        if not isinstance(v, dict):
+            continue
+        mt.append([k, f"{pct(v['sensitivity'])} ({v['positives']})", f"{pct(v['specificity'])} ({v['negatives']})",
+                   "–" if v["median_delay_s"] is None else f"{v['median_delay_s']:g} s (max {v['max_delay_s']:g})",
+                   "–" if v["median_delay_minus_dwell_s"] is None else f"{v['median_delay_minus_dwell_s']:g} s",
+                   v["false_alarms"], "–" if v["false_per_hour_ordinary"] is None else f"{v['false_per_hour_ordinary']:g}"])
+    body.append(table(["detector", "sensitivity (falls)", "specificity (ordinary)", "delay floor → confirmed, median",
+                       "delay − dwell", "false alarms", f"false alarms / hour of ordinary scenes ({m['ordinary_hours'] * 60:.1f} min)"], mt))
+    day = [r for r in fr if r["scenario"] == "day-in-the-flat"]
+    if day:
+        d = day[0]
+        hours = d["seconds"] / 3600
+        ar_any = max((j["false_alarms"] for j in d["aspect_ratio"].values()), default=0)
+        ar_each = ", ".join(f"{c} {j['false_alarms']}" for c, j in d["aspect_ratio"].items())
+        body.append(f"**False alarms per simulated hour of ordinary life** (`day-in-the-flat`, {d['seconds'] / 60:.0f} min, mode "
+                    f"{d['mode']}, dwell {d['dwell_s']:g} s): ours **{d['ours']['false_alarms'] / hours:.2f}** "
+                    f"({d['ours']['false_alarms']} confirmed fall alarms); aspect ratio per camera {ar_each} alarms "
+                    f"(= up to {ar_any / hours:.2f} per hour for one camera).")
+    else:
+        body.append("**False alarms per simulated hour of ordinary life** (`day-in-the-flat`): **not measured yet** — it runs in "
+                    "full mode only: `.venv/bin/python bench/run.py --full --only accuracy --scenarios day-in-the-flat`.")
+    t = []
+    for r in sorted(fr, key=lambda r: (not r["positive"], r["scenario"])):
+        o = r["ours"]
+        ours = ", ".join(f"{x:g} s" for x in o["confirmed"]) or "none"
+        if o["cancelled"]:
+            ours += " (a suspected alarm cancelled)"
+        if o["other_confirmed"]:
+            ours += f"; also confirmed: {', '.join(o['other_confirmed'])}"
+        ar = ", ".join(f"{c} {', '.join(f'{x:g}' for x in j['confirmed'])} s" for c, j in r["aspect_ratio"].items() if j["confirmed"]) or "none"
+        verdict_o = ("detected" if o["detected"] else "**missed**") if r["positive"] else ("ok" if not o["false_alarms"] else f"**{o['false_alarms']} false**")
+        ar_det = sum(j["detected"] for j in r["aspect_ratio"].values())
+        ar_false = sum(bool(j["false_alarms"]) for j in r["aspect_ratio"].values())
+        verdict_a = f"{ar_det}/{len(r['aspect_ratio'])} cameras detected" if r["positive"] else f"{ar_false}/{len(r['aspect_ratio'])} cameras false"
+        t.append([r["scenario"], "fall" if r["positive"] else "ordinary", f"{r['seconds']:g} s", f"{r['dwell_s']:g} s",
+                  "–" if r["floor"] is None else f"{r['floor']:g} s", ours, verdict_o, ar, verdict_a])
+    body.append("Per scenario (times from the start of the scene):\n\n" + table(
+        ["scenario", "kind", "scored", "dwell", "reached floor", "ours: confirmed at", "ours", "aspect ratio: confirmed at", "aspect ratio"], t))
+    return "\n\n".join(body)
+
+
+def s_tracker_speed(rec: dict | None) -> str:
+    head = """Iterations per second of the evolutive algorithm on one core (`OPENBLAS_NUM_THREADS=1`,
+`cv2.setNumThreads(1)`), 320x240 masks of upright people (cylinders of 0.2 m radius projected
+into every camera, cameras on a circle round a 5 x 4 m room), explorer race of 400 plus one race
+of 50 per person (paper: 12 iterations/s on a Pentium IV). "step" is one step of the service
+(one iteration plus the per-frame work: integral images of every mask, abduction rays, height
+probe, colour learning, claims, merges); "per frame" is that extra work. Target ≥ 1000
+iterations/s with 4 cameras and 3 people. A room at 15 fps needs 15 steps/s, so the CPU cost
+of a whole room's tracker is 15 × step (shown as "room CPU")."""
+    cmd = ".venv/bin/python bench/run.py --quick --only tracker_speed"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    res = rec["results"]
+    rows = [[r["people"], r["cameras"], r["races"], r["iterations_per_s"], r["step_ms"], r["per_frame_ms"], f"{r['step_ms'] * 15 / 10:.1f} %"]
+            for r in res["rows"]]
+    extra = (f"Same measurement standalone: `.venv/bin/python bench/bench_tracker.py speed --iterations {res['iterations']} "
+             "--people 1 2 3 4 5 --cameras 2 4 8`.")
+    r43 = [r for r in res["rows"] if r["people"] == 3 and r["cameras"] == 4]
+    verdict = ""
+    if r43:
+        v = r43[0]["iterations_per_s"]
+        verdict = f"Target (≥ 1000 iterations/s, 4 cameras, 3 people): {v} — **{'met' if v >= 1000 else 'not met'}**."
+    return "\n\n".join([head, provenance(rec), table(["people", "cameras", "races", "iterations/s", "step (ms)", "per frame (ms)", "room CPU (one core)"], rows),
+                        verdict, extra])
+
+
+def s_paper_loop(rec: dict | None) -> str:
+    head = """The 2009 method written the way the paper describes it, as a Python loop per individual
+(`bench/baselines/paper_loop.py`: each individual projected into each camera and its mask
+pixels counted one by one), against ours (`bench_tracker.speed`) on the same synthetic masks,
+one core each. Speed-up = our iterations/s ÷ the loop's."""
+    cmd = ".venv/bin/python bench/run.py --quick --only paper_loop"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    res = rec["results"]
+    rows = [[r["people"], r["cameras"], r["races_loop"], r["loop_iterations_per_s"], r["ours_iterations_per_s"], f"**{r['speedup']:g}×**"]
+            for r in res["rows"]]
+    return "\n\n".join([head, provenance(rec) + f" Iterations timed: loop {res['iterations_loop']}, ours {res['iterations_ours']}.",
+                        table(["people", "cameras", "races", "loop iterations/s", "ours iterations/s", "speed-up"], rows)])
+
+
+def s_capture(rec: dict | None) -> str:
+    head = """One core: the process is pinned to one CPU (`os.sched_setaffinity`) and OpenCV to one thread
+(`cv2.setNumThreads(1)`). Frames: the simulator's `walk` scenario, camera cam1 (a person
+walking through a furnished room, sensor noise), rendered before timing. One race colour
+model (learnt from the walker with `boxes_from_hist`) applied in every frame with the walker's
+bounding box as ROI. Processing + compression = resize, motion, HSV of the motion pixels, cell
+histograms, 1 colour mask + ROI histogram, `Masks.from_frame` + `encode`. The largest single
+frame time is the one-off median of the 9 bootstrap frames at 4 s; the timed statistics start
+after the bootstrap. Standalone: `.venv/bin/python bench/bench_capture.py --frames 300`."""
+    cmd = ".venv/bin/python bench/run.py --quick --only capture"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    r = rec["results"]
+    p = r["processing"]
+    rows = []
+    for size, target in (("320x240", "≤ 1.5 ms"), ("640x480", "")):
+        if size in p:
+            t = p[size]
+            rows.append([f"ms per frame, processing + compression at {size}", f"mean {t['mean_ms']:.2f}, median {t['median_ms']:.2f}, "
+                         f"p95 {t['p95_ms']:.2f}, max {t['max_ms']:.1f}", target])
+    f = r["file_streams"]
+    rows.append(["640x480 MJPG file (`file://`, FFmpeg decode) decoded + processed at 320x240",
+                 f"{f['frames_per_s']} frames/s = {f['streams_15fps']:g} streams of 15 fps on one core", "≥ 8 streams"])
+    b = r["bus"]
+    rows.append(["bus bytes per camera, 320x240 @ 15 fps (motion + histograms + 1 race mask + header)",
+                 f"{b['bytes_per_message']} B/message = {b['bytes_per_s'] / 1000:.1f} KB/s", "≤ 30 KB/s"])
+    return "\n\n".join([head, provenance(rec) + f" Frames: {r['frames']} (timed from frame {r['timed_from_frame']}).",
+                        table(["what", "result", "target"], rows)])
+
+
+def s_simulator(rec: dict | None) -> str:
+    head = """Frames per second of one simulated camera at 320×240 on one core (`OMP_NUM_THREADS=1`,
+`cv2.setNumThreads(1)`): ray-cast people (16 capsules each, z-tested against the pre-rendered
+room), shading, light level, vignetting and sensor noise; the static room is rendered once per
+camera before timing. Target ≥ 60 frames/s with two people. "CPU" is frames per second of
+process CPU time, which stays meaningful when the machine is shared; "wall" is what the loaded
+machine gave. Standalone: `.venv/bin/python bench/bench_sim.py --scenario cross-3 --start 8`
+(`--truth` adds the ground truth of all 4 cameras)."""
+    cmd = ".venv/bin/python bench/run.py --quick --only simulator"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    rows = [[r["scenario"] + (" + truth" if r["truth"] else ""), r["people"], r["frames"], r["fps_cpu"], r["fps_wall"]] for r in rec["results"]["rows"]]
+    return "\n\n".join([head, provenance(rec), table(["scenario", "people in view", "frames", "frames/s (CPU)", "frames/s (wall)"], rows)])
+
+
+def s_alarm(rec: dict | None) -> str:
+    head = """Cost of the alarm core per tracker iteration (one room, synthetic noisy tracks at 15 Hz, one
+of them falling) and of committing one alarm change to SQLite (WAL, `synchronous=FULL`) — the
+commit comes before the publish, so it bounds how fast an alarm goes out. Standalone:
+`.venv/bin/python bench/bench_alarm.py --people 4`."""
+    cmd = ".venv/bin/python bench/run.py --quick --only alarm"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    rows = []
+    for r in rec["results"]["rows"]:
+        o, c = r["observe_ms"], r["record_ms"]
+        rows.append([r["people"], r["iterations"], f"{o['median'] * 1000:.0f} µs", f"{o['p95'] * 1000:.0f} µs", f"{o['max']:.1f} ms",
+                     f"{c['median']:.2f} ms", f"{c['p95']:.2f} ms", f"{o['median'] * 15 / 10:.2f} %"])
+    return "\n\n".join([head, provenance(rec), table(["tracks", "iterations", "`observe` median", "p95", "max", "`store.record` median", "p95",
+                                                      "one core at 15 iterations/s"], rows)])
+
+
+def s_notify(rec: dict | None) -> str:
+    head = """Time from a confirmed alarm event published on the bus to the first request reaching Twilio
+(here the fake Twilio of the tests on 127.0.0.1), through a real Zenoh router and the real
+`eldercare notify` process: bus → core → outbox row written (SQLite WAL, `synchronous=FULL`)
+→ sender thread → twilio client → HTTP. Target ≤ 1 s. Standalone:
+`.venv/bin/python bench/bench_notify.py --alarms 30`."""
+    cmd = ".venv/bin/python bench/run.py --quick --only notify"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    r = rec["results"]
+    return "\n\n".join([head, provenance(rec), table(["alarms", "median", "p95", "max", "target"],
+                                                      [[r["alarms"], f"{r['median_ms']} ms", f"{r['p95_ms']} ms", f"{r['max_ms']} ms", "≤ 1000 ms"]])])
+
+
+def s_system(rec: dict | None) -> str:
+    head = """Real service processes (`eldercare capture`, `tracker`, `alarm`, `notify`) on simulated
+sources through a real Zenoh router: peak resident memory per process (`VmHWM` of
+/proc/PID/status; targets capture ≤ 150 MB per camera, tracker ≤ 250 MB per room, alarm and
+notify ≤ 150 MB), bus bytes per room (a Zenoh subscriber on the room's key expressions), how
+many rooms of 4 cameras a 2-core box sustains, and fall → first Twilio request minus the
+dwell."""
+    cmd = ".venv/bin/python bench/run.py --full --only system"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    r = rec["results"]
+    body = [head, provenance(rec)]
+    if r.get("rss"):
+        body.append(table(["process", "peak RSS", "target"], [[p["name"], f"{p['vmhwm_mb']:.0f} MB", p.get("target", "")] for p in r["rss"]]))
+    for key, label in (("bandwidth", "bus bandwidth"), ("scale", "rooms per box"), ("latency", "end-to-end latency")):
+        if key in r:
+            body.append(f"**{label}**: {r[key]}")
+    return "\n\n".join(body)
+
+
+def s_pictures(rec: dict | None) -> str:
+    pngs = sorted(PICTURES.glob("*.png")) if PICTURES.exists() else []
+    head = """Per scenario, `docs/bench/<scenario>.png` (`bench/plots.py`, drawn with OpenCV from the traces
+in `bench/results/traces/`): left, the top view of the room with the ground truth torso path
+(grey), our tracks (colour per track id) and the triangulation baseline (thin, dotted);
+right, height over time — truth, ours and the baseline — with the fall alarm's states as
+bands (suspected yellow, confirmed red, cancelled/resolved green) and the moment the
+faller reached the floor as a vertical line."""
+    if not pngs:
+        return head + "\n\n**No pictures yet**: `.venv/bin/python bench/plots.py`."
+    return head + "\n\n" + "\n".join(f"- [{p.stem}](bench/{p.name})" for p in pngs) + "\n\n" + "\n".join(
+        f"![{p.stem}](bench/{p.name})" for p in pngs[:4])
+
+
+RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
+          "capture": s_capture, "simulator": s_simulator, "alarm": s_alarm, "notify": s_notify, "system": s_system,
+          "pictures": s_pictures}
+SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results
+
+
+def render(results: dict[str, dict], run: dict | None = None) -> str:
+    out = ["# Benchmarks", "",
+           "Generated by `make bench` (`bench/run.py --quick`; `make bench-full` for `--full`) from `bench/results/*.json` "
+           "by `bench/report.py` — do not edit by hand: the prose lives in `bench/report.py`. Every table names the "
+           "command that reproduces it, its mode, date and machine.", ""]
+    if run:
+        out += [f"Last run: `{run.get('command')}` on {run.get('date')}, {run.get('wall_s')} s"
+                + (f"; **failed sections: {', '.join(run['failed'])}**" if run.get("failed") else "") + ".", ""]
+    machines = {json.dumps(r.get("machine"), sort_keys=True): r.get("machine") for r in results.values() if r.get("machine")}
+    if machines:
+        rows = [[m.get("cpu"), m.get("cores"), m.get("memory_gb"), m.get("python"), m.get("numpy"), m.get("opencv"), m.get("zenoh"), m.get("os")]
+                for m in {json.dumps({k: v for k, v in m.items() if k != "load_avg"}, sort_keys=True): m for m in machines.values()}.values()]
+        out += ["Machines the results below ran on (a shared 2-core development VM: other jobs run on the other core, so "
+                "timings vary by up to about 2x between runs):", "",
+                table(["CPU", "cores", "memory (GB)", "Python", "numpy", "OpenCV", "zenoh", "OS"], rows), ""]
+    for key, title in SECTIONS:
+        rec = results.get(SOURCE.get(key, key))
+        try:
+            text = RENDER[key](rec)
+        except Exception as e:  # noqa: BLE001 - a broken result file must not hide the others
+            text = f"**FAILED to render** from bench/results/{SOURCE.get(key, key)}.json: `{type(e).__name__}: {e}`"
+        out += [f"## {title}", "", text, ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def write(path: Path, run: dict | None = None, directory: Path = RESULTS) -> str:
+    text = render(load_results(directory), run)
+    Path(path).write_text(text)
+    return text
+
+
+if __name__ == "__main__":
+    write(ROOT / "docs" / "BENCHMARKS.md")
+    print("wrote docs/BENCHMARKS.md", file=sys.stderr)

@@ -1,0 +1,331 @@
+"""`make bench`: every benchmark, its baselines beside it, then docs/BENCHMARKS.md.
+
+    .venv/bin/python bench/run.py --quick                 # a few minutes (make bench)
+    .venv/bin/python bench/run.py --full                  # everything at full length (make bench-full)
+    .venv/bin/python bench/run.py --quick --only accuracy --scenarios walk fall-forward
+    .venv/bin/python bench/run.py --report-only           # re-render the doc from bench/results
+
+Each section writes ``bench/results/<section>.json`` (mode, command, machine, date, wall time,
+results, or the error that stopped it) and the report (bench/report.py) renders every file into
+docs/BENCHMARKS.md; per-scenario pictures go to docs/bench/ (bench/plots.py).
+
+Quick mode: short cuts of the scenarios (enough to cover each fall, its reduced dwell of
+10 s and the lying of the ordinary scenes), fewer iterations and frames.  What it skips (the
+long scenarios day-in-the-flat and sit-sofa-5min) keeps the rows of the last full run found in
+bench/results, marked with their mode and date.  A section that fails is recorded with its
+error and the run goes on; the exit status is 1 when any section failed.
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import datetime as _dt  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import shlex  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import traceback  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, Callable  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+for p in (ROOT, ROOT / "tests"):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+RESULTS = ROOT / "bench" / "results"
+TRACES = RESULTS / "traces"
+DOC = ROOT / "docs" / "BENCHMARKS.md"
+PICTURES = ROOT / "docs" / "bench"
+
+QUICK_DWELL_S = 10.0
+# quick mode: scenario -> seconds (from the start) that cover what matters in it
+QUICK_SECONDS = {
+    "walk": 20, "cross-2": 22, "cross-3": 25, "camera-failure": 20, "empty-room-drift": 30, "leave-room": 20,
+    "lights-off-on": 30, "crouch-pickup": 25, "lie-bed": 45, "lie-sofa": 45, "night-ir": 25,
+    "fall-forward": 20, "fall-backward": 20, "fall-sideways": 20, "fall-behind-sofa": 20, "fall-two-people": 22,
+    "fall-getup": 36, "sit-armchair-getup": 75,
+}
+LONG_SCENARIOS = ("sit-sofa-5min", "day-in-the-flat")  # full mode only
+# scenario -> dwell (s) in quick mode where 10 s does not fit the scene (fall-getup: up after 20 s on the floor)
+QUICK_DWELL_OVERRIDE = {"fall-getup": 30.0}
+# scenario -> capture parameters in both modes (sit-armchair-getup: the paper's beta of 4 min would
+# take minutes to absorb the sitter; its test and this bench use 15 s)
+SCENARIO_CAPTURE = {"sit-armchair-getup": {"beta_s": 15.0}}
+TRACE_HZ = 5.0
+
+
+# ------------------------------------------------------------------ machine
+def machine() -> dict:
+    cpu = platform.processor() or "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        mem_gb = round(int(Path("/proc/meminfo").read_text().split()[1]) / 2**20, 1)
+    except (OSError, ValueError, IndexError):
+        mem_gb = None
+    try:
+        import zenoh
+
+        zenoh_v = getattr(zenoh, "__version__", None) or "?"
+    except Exception:  # noqa: BLE001 - only a version string
+        zenoh_v = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gb": mem_gb, "python": platform.python_version(),
+            "numpy": np.__version__, "opencv": cv2.__version__, "zenoh": zenoh_v, "os": platform.platform(),
+            "load_avg": [round(x, 2) for x in os.getloadavg()]}
+
+
+def now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+# ------------------------------------------------------------------ sections
+def tracker_speed(mode: str) -> dict:
+    from bench.bench_tracker import speed
+
+    iterations = 500 if mode == "quick" else 2000
+    rows = [speed(p, c, iterations) for c in (2, 4, 8) for p in (1, 2, 3, 4, 5)]
+    return {"iterations": iterations, "rows": rows}
+
+
+def paper_loop_speed(mode: str) -> dict:
+    from bench.baselines.paper_loop import compare_speed
+
+    loop_it, ours_it = (10, 500) if mode == "quick" else (40, 2000)
+    people = (1, 3, 5) if mode == "quick" else (1, 2, 3, 4, 5)
+    rows = [compare_speed(p, 4, loop_it, ours_it) for p in people]
+    return {"iterations_loop": loop_it, "iterations_ours": ours_it, "cameras": 4, "rows": rows}
+
+
+def capture(mode: str) -> dict:
+    from bench.bench_capture import measure
+
+    before = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    try:
+        return measure(150 if mode == "quick" else 300, 3.0 if mode == "quick" else 10.0)
+    finally:
+        if before:
+            os.sched_setaffinity(0, before)
+
+
+def simulator(mode: str) -> dict:
+    from bench.bench_sim import measure
+
+    n = 100 if mode == "quick" else 300
+    rows = [measure("cross-2", n_frames=n), measure("walk", n_frames=n), measure("cross-3", n_frames=n, start=8.0)]
+    if mode == "full":
+        rows.append(measure("cross-2", n_frames=n, truth=True))
+    return {"rows": rows}
+
+
+def alarm(mode: str) -> dict:
+    from bench.bench_alarm import measure
+
+    seconds = 40.0 if mode == "quick" else 120.0
+    return {"rows": [measure(4, seconds), measure(1, seconds)]}
+
+
+def notify(mode: str) -> dict:
+    from bench.bench_notify import measure
+
+    return measure(10 if mode == "quick" else 30)
+
+
+# ------------------------------------------------------------------ the scenario library
+def library(mode: str) -> list[str]:
+    from services.sim.scenario import library as names_of_library
+
+    names = names_of_library()
+    return [n for n in names if mode == "full" or n not in LONG_SCENARIOS]
+
+
+def _summary(s: dict) -> dict:
+    tracked = list(s["tracked_fraction"].values())
+    return {"median_error_m": s["median_error_m"], "p95_error_m": s["p95_error_m"], "median_xy_error_m": s["median_xy_error_m"],
+            "identity_switches": sum(s["identity_switches"].values()),
+            "tracked_fraction": round(float(np.mean(tracked)), 4) if tracked else None,
+            "false_track_s": s["false_track_s"], "longest_false_track_s": s["longest_false_track_s"],
+            "track_z_by_posture": s["track_z_by_posture"]}
+
+
+def _changes(changes: list[dict]) -> list[dict]:
+    keep = ("t", "kind", "state", "alarm_id", "started", "track_id", "camera", "x", "y", "z")
+    return [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in c.items() if k in keep and v is not None} for c in changes]
+
+
+def scenario_run(name: str, mode: str, seed: int = 0, seconds: float | None = None) -> dict:
+    """One scenario through capture -> our tracker -> alarms, with the triangulation and the
+    aspect-ratio baselines on the very masks our tracker got; scores, alarms and a trace."""
+    from bench.baselines.aspect_ratio import AspectRatioFallDetector
+    from bench.baselines.common import Scene, score
+    from bench.baselines.triangulate import for_room
+
+    cv2.setNumThreads(1)
+    t0 = time.perf_counter()
+    dwell = 60.0 if mode == "full" else QUICK_DWELL_OVERRIDE.get(name, QUICK_DWELL_S)
+    scene = Scene(name, seed=seed, tracker="ours", alarms=True, rules={"fall": {"dwell_s": dwell}},
+                  capture=SCENARIO_CAPTURE.get(name))
+    sim = scene.sim
+    if seconds is None:
+        seconds = sim.scenario.duration_s if mode == "full" else QUICK_SECONDS.get(name, 20)
+    tri = for_room(scene.cameras, scene.room.bounds)
+    ars = {c: AspectRatioFallDetector(c, room=scene.room.id, dwell_s=dwell) for c in sim.camera_ids}
+    ours_steps, tri_steps, alarms, ar_changes = [], [], [], {c: [] for c in ars}
+    trace, every, last = [], 1.0 / TRACE_HZ, -1e9
+    for f in scene.frames(seconds):
+        tracks = [tr.to_dict() for tr in f.tracker.tracks]
+        tri_tracks = tri.step(f.t, f.masks)
+        ours_steps.append((f.t, tracks, f.truth))
+        tri_steps.append((f.t, tri_tracks, f.truth))
+        alarms += f.alarms
+        for c, d in ars.items():
+            ar_changes[c] += d.step(f.t, f.masks.get(c))
+        if f.t - last >= every - 1e-6:
+            last = f.t
+            trace.append({"t": round(f.t, 2),
+                          "truth": [[p["id"], *[round(v, 3) for v in p["torso"]], p.get("posture", "")] for p in f.truth if p.get("in_room", True)],
+                          "ours": [[tr["id"], round(tr["x"], 3), round(tr["y"], 3), round(tr["z"], 3)] for tr in tracks],
+                          "tri": [[tr["id"], round(tr["x"], 3), round(tr["y"], 3), round(tr["z"], 3)] for tr in tri_tracks]})
+    events = [e.to_dict() for e in sim.events() if e.t <= seconds]
+    expect = sim.scenario.expect.model_dump(exclude_none=True)
+    bounds = scene.room.bounds
+    TRACES.mkdir(parents=True, exist_ok=True)
+    (TRACES / f"{name}.json").write_text(json.dumps({
+        "scenario": name, "mode": mode, "seconds": seconds, "dwell_s": dwell,
+        "bounds": {"min": list(bounds.min), "max": list(bounds.max)}, "events": events,
+        "alarms": _changes(alarms), "trace": trace}, separators=(",", ":")))
+    return {"scenario": name, "seed": seed, "mode": mode, "seconds": round(float(seconds), 1),
+            "scenario_seconds": sim.scenario.duration_s, "dwell_s": dwell, "capture": SCENARIO_CAPTURE.get(name),
+            "people": len(sim.people), "expect": expect, "events": events,
+            "ours": {**_summary(score(ours_steps)), "alarms": _changes(alarms)},
+            "triangulation": _summary(score(tri_steps)),
+            "aspect_ratio": {c: _changes(ch) for c, ch in ar_changes.items()},
+            "wall_s": round(time.perf_counter() - t0, 1), "date": now()}
+
+
+def accuracy(mode: str, scenarios: list[str] | None = None, seeds: list[int] | None = None,
+             previous: dict | None = None) -> dict:
+    """Every scenario of the library (or ``scenarios``); rows of a previous full run are kept
+    for the scenarios this run does not cover."""
+    names = scenarios or library(mode)
+    seeds = seeds or [0]
+    rows, errors = [], []
+    for name in names:
+        for seed in seeds:
+            try:
+                r = scenario_run(name, mode, seed)
+                rows.append(r)
+                print(f"  {name} seed {seed}: {r['wall_s']} s", flush=True)
+            except Exception as e:  # noqa: BLE001 - recorded in the doc
+                errors.append({"scenario": name, "seed": seed, "error": f"{type(e).__name__}: {e}",
+                               "traceback": traceback.format_exc(limit=4)})
+                print(f"  {name} seed {seed}: FAILED {e}", flush=True)
+    done = {(r["scenario"], r["seed"]) for r in rows}
+    kept = []
+    for r in (previous or {}).get("rows", []):
+        if r["scenario"] not in names and (r["scenario"], r["seed"]) not in done:
+            kept.append({**r, "kept_from_earlier_run": True})
+    return {"rows": rows + kept, "errors": errors}
+
+
+# ------------------------------------------------------------------ runner
+SECTIONS: dict[str, Callable[..., dict]] = {
+    "accuracy": accuracy,
+    "tracker_speed": tracker_speed,
+    "paper_loop": paper_loop_speed,
+    "capture": capture,
+    "simulator": simulator,
+    "alarm": alarm,
+    "notify": notify,
+}
+
+
+def load(section: str) -> dict | None:
+    path = RESULTS / f"{section}.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
+    print(f"== {section} ({mode})", flush=True)
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"section": section, "mode": mode, "command": command, "date": now(), "machine": machine()}
+    try:
+        if section == "accuracy":
+            kw["previous"] = load("accuracy")
+        rec["results"] = SECTIONS[section](mode, **kw)
+        rec["ok"] = not rec["results"].get("errors")
+    except Exception as e:  # noqa: BLE001 - a failed section says so in the doc
+        rec["ok"] = False
+        rec["error"] = f"{type(e).__name__}: {e}"
+        rec["traceback"] = traceback.format_exc(limit=6)
+        print(rec["traceback"], file=sys.stderr, flush=True)
+    rec["wall_s"] = round(time.perf_counter() - t0, 1)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"{section}.json").write_text(json.dumps(rec, indent=1) + "\n")
+    print(f"   {section}: {'ok' if rec['ok'] else 'FAILED'} in {rec['wall_s']} s", flush=True)
+    return rec
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    m = ap.add_mutually_exclusive_group()
+    m.add_argument("--quick", action="store_true", help="a few minutes (default)")
+    m.add_argument("--full", action="store_true", help="full-length scenarios, more iterations")
+    ap.add_argument("--only", nargs="*", choices=list(SECTIONS), help="run only these sections (the others keep their results)")
+    ap.add_argument("--scenarios", nargs="*", help="accuracy: only these scenarios (the other rows are kept)")
+    ap.add_argument("--seeds", nargs="*", type=int, help="accuracy: seeds (default 0)")
+    ap.add_argument("--report-only", action="store_true", help="re-render docs/BENCHMARKS.md and the pictures, run nothing")
+    ap.add_argument("--no-plots", action="store_true")
+    args = ap.parse_args(argv)
+    mode = "full" if args.full else "quick"
+    argv_s = " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    failed = []
+    t0 = time.perf_counter()
+    if not args.report_only:
+        for section in args.only or list(SECTIONS):
+            base = f".venv/bin/python bench/run.py --{mode} --only {section}"
+            kw: dict[str, Any] = {}
+            if section == "accuracy":
+                if args.scenarios:
+                    kw["scenarios"] = args.scenarios
+                    base += " --scenarios " + " ".join(args.scenarios)
+                if args.seeds:
+                    kw["seeds"] = args.seeds
+                    base += " --seeds " + " ".join(map(str, args.seeds))
+            rec = run_section(section, mode, base, **kw)
+            if not rec["ok"]:
+                failed.append(section)
+    from bench import report
+
+    if not args.no_plots:
+        from bench import plots
+
+        try:
+            plots.render_all(quick=mode == "quick")
+        except Exception:  # noqa: BLE001 - the doc says when pictures are missing
+            traceback.print_exc()
+            failed.append("plots")
+    report.write(DOC, run={"command": f".venv/bin/python bench/run.py {argv_s}".strip(), "wall_s": round(time.perf_counter() - t0, 1),
+                           "date": now(), "failed": failed})
+    print(f"wrote {DOC.relative_to(ROOT)} in {time.perf_counter() - t0:.0f} s" + (f"; FAILED: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
