@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import sys
+from itertools import pairwise
 from pathlib import Path
 
 import cv2
@@ -88,7 +89,7 @@ def draw(doc: dict) -> np.ndarray:
     for (who, key), pts in sorted(paths.items(), key=lambda kv: ("truth", "tri", "ours").index(kv[0][0])):
         colour = (150, 150, 150) if who == "truth" else _colour(key)
         width = 3 if who == "truth" else 1
-        for a, b in zip(pts, pts[1:]):
+        for a, b in pairwise(pts):
             if b[0] - a[0] > gap:
                 continue
             if who == "tri":

@@ -22,24 +22,25 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import datetime as _dt  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import shlex  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-import traceback  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any, Callable  # noqa: E402
+import argparse
+import datetime as _dt
+import json
+import platform
+import shlex
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 for p in (ROOT, ROOT / "tests"):
     if str(p) not in sys.path:
         sys.path.insert(0, str(p))
 
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
+import cv2
+import numpy as np
 
 RESULTS = ROOT / "bench" / "results"
 TRACES = RESULTS / "traces"
@@ -78,9 +79,9 @@ def machine() -> dict:
     except (OSError, ValueError, IndexError):
         mem_gb = None
     try:
-        import zenoh
+        from importlib.metadata import version
 
-        zenoh_v = getattr(zenoh, "__version__", None) or "?"
+        zenoh_v = version("eclipse-zenoh")
     except Exception:  # noqa: BLE001 - only a version string
         zenoh_v = None
     return {"cpu": cpu, "cores": os.cpu_count(), "memory_gb": mem_gb, "python": platform.python_version(),
@@ -89,7 +90,7 @@ def machine() -> dict:
 
 
 def now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
 # ------------------------------------------------------------------ sections

@@ -7,7 +7,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from bench import report  # noqa: E402
+from bench import report
 
 MACHINE = {"cpu": "Test CPU", "cores": 2, "memory_gb": 4, "python": "3.11", "numpy": "2", "opencv": "4", "zenoh": "1", "os": "Linux",
            "load_avg": [1.0, 1.0, 1.0]}
