@@ -395,23 +395,39 @@ def s_notify(rec: dict | None) -> str:
 
 
 def s_system(rec: dict | None) -> str:
-    head = """Real service processes (`eldercare capture`, `tracker`, `alarm`, `notify`) on simulated
-sources through a real Zenoh router: peak resident memory per process (`VmHWM` of
-/proc/PID/status; targets capture ≤ 150 MB per camera, tracker ≤ 250 MB per room, alarm and
-notify ≤ 150 MB), bus bytes per room (a Zenoh subscriber on the room's key expressions), how
-many rooms of 4 cameras a 2-core box sustains, and fall → first Twilio request minus the
-dwell."""
-    cmd = ".venv/bin/python bench/run.py --full --only system"
+    head = """The demo's site (`services/demo/site.py`: one room, 4 simulated cameras playing `fall-forward`
+in real time at 15 fps, 320x240) as real processes — `eldercare router`, `capture` × 4,
+`tracker`, `alarm`, `notify` — through a real Zenoh router, notify sending SMS and call to the
+fake Twilio of the tests (`tests/helpers/fake_twilio.py`). Peak resident memory is `VmHWM` of
+/proc/PID/status at the end of the run; CPU is user + system time over the run ÷ wall time
+(captures: including their start-up, the 4 s background bootstrap and **rendering the simulated
+camera**, which runs inside the capture process: about 5-8 ms of each frame, see Simulator). Bus bytes: a Zenoh
+client subscribed to `**` on the router counts every payload. End-to-end latency: the first
+Twilio request minus the wall time at which the faller reached the floor (scenario start = the
+first masks message on the bus, plus the simulator's `reached_floor` time), minus the dwell.
+Rooms per 2-core box is **an estimate** (2 cores ÷ one room's CPU), not a scale test of
+several rooms over the router — that test is not written yet."""
+    cmd = ".venv/bin/python bench/run.py --quick --only system"
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad
     r = rec["results"]
-    body = [head, provenance(rec)]
-    if r.get("rss"):
-        body.append(table(["process", "peak RSS", "target"], [[p["name"], f"{p['vmhwm_mb']:.0f} MB", p.get("target", "")] for p in r["rss"]]))
-    for key, label in (("bandwidth", "bus bandwidth"), ("scale", "rooms per box"), ("latency", "end-to-end latency")):
-        if key in r:
-            body.append(f"**{label}**: {r[key]}")
+    body = [head, provenance(rec) + f" Dwell {r['dwell_s']:g} s, {r['seconds']:g} s of scenario."]
+    rows = [[p["name"], f"{p['vmhwm_mb']:.0f} MB", "–" if p.get("target_mb") is None else f"≤ {p['target_mb']:.0f} MB",
+             "–" if p.get("ok") is None else ("met" if p["ok"] else "**not met**"), f"{p['cpu_share'] * 100:.1f} %"] for p in r["processes"]]
+    body.append(table(["process", "peak RSS (VmHWM)", "target", "", "CPU (one core)"], rows))
+    body.append(f"**Whole-room CPU cost** (4 captures + tracker + alarm + notify): {r['room_cpu_cores'] * 100:.0f} % of one core "
+                f"→ about **{r['rooms_per_2_cores_estimate']:g} rooms of 4 cameras** on a 2-core box (estimate).")
+    bw = [[k, v["messages"], f"{v['bytes_per_s'] / 1000:.1f} KB/s"] for k, v in r["bandwidth"].items()]
+    body.append(f"**Bus bandwidth of the room**: {r['bus_bytes_per_s'] / 1000:.1f} KB/s in all (masks of 4 cameras, colour models, "
+                "tracks, alarms, service status):\n\n" + table(["key (kind)", "messages", "bytes/s"], bw))
+    lat = r.get("latency")
+    if lat:
+        body.append(f"**End-to-end latency** fall (reached the floor) → first Twilio request: {lat['fall_to_first_request_s']:g} s with "
+                    f"a dwell of {r['dwell_s']:g} s = **{lat['minus_dwell_s'] * 1000:.0f} ms beyond the dwell** "
+                    f"({lat['requests']} Twilio requests).")
+    else:
+        body.append("**End-to-end latency: FAILED** — no Twilio request reached the fake Twilio during the run.")
     return "\n\n".join(body)
 
 

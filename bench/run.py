@@ -145,6 +145,123 @@ def notify(mode: str) -> dict:
     return measure(10 if mode == "quick" else 30)
 
 
+# ------------------------------------------------------------------ the whole system as processes
+def _proc_stats(pid: int) -> dict:
+    status = Path(f"/proc/{pid}/status").read_text()
+    kb = {line.split(":")[0]: int(line.split()[1]) for line in status.splitlines() if line.startswith(("VmHWM", "VmRSS"))}
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    cpu_s = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return {"vmhwm_mb": round(kb.get("VmHWM", 0) / 1024, 1), "vmrss_mb": round(kb.get("VmRSS", 0) / 1024, 1), "cpu_s": round(cpu_s, 2)}
+
+
+def system(mode: str) -> dict:
+    """The demo's site (services/demo/site.py: one room, 4 simulated cameras playing fall-forward in
+    real time) as real processes through a real Zenoh router, notify sending to the fake Twilio of
+    the tests: peak RSS and CPU per process, bus bytes per key, fall -> first Twilio request."""
+    import subprocess
+    import tempfile
+
+    import yaml
+    import zenoh
+
+    from helpers.fake_twilio import FakeTwilio
+    from helpers.procs import eldercare, stop, wait_port
+    from services.demo.site import ROOM_ID, prepare
+
+    dwell = 10.0 if mode == "quick" else 60.0
+    seconds = 6.9 + dwell + 6.0
+    procs: dict[str, subprocess.Popen] = {}
+    counts: dict[str, list[int]] = {}
+    first_masks: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp, FakeTwilio() as fake:
+        ds = prepare(Path(tmp) / "run", "fall-forward", dwell_s=dwell, port_base=20000 + os.getpid() % 20000)
+        doc = yaml.safe_load(ds.site_path.read_text())
+        doc["contacts"] = [{"id": "daughter", "name": "Ana", "phone": "+15005550001", "channels": ["sms", "call"]}]
+        doc["notify"] = {"resident": "Anna", "twilio_from": "+15005550006", "twilio_base_url": fake.url,
+                         "public_base_url": f"http://127.0.0.1:{ds.ports.notify}", "dry_run": False}
+        ds.site_path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        env = {"ELDERCARE_TWILIO_ACCOUNT_SID": fake.account_sid, "ELDERCARE_TWILIO_AUTH_TOKEN": fake.auth_token,
+               "ELDERCARE_SECRETS_DIR": str(ds.run_dir / "secrets")}
+        logs = ds.run_dir / "logs"
+        site, p = str(ds.site_path), ds.ports
+
+        def start(name: str, *args: str) -> None:
+            procs[name] = eldercare(*args, env=env, stdout=open(logs / f"{name}.log", "w"))
+
+        session = None
+        try:
+            start("router", "router", "--listen", p.router_endpoint)
+            wait_port(p.router)
+            conf = zenoh.Config()
+            conf.insert_json5("mode", json.dumps("client"))
+            conf.insert_json5("connect/endpoints", json.dumps([p.router_endpoint]))
+            session = zenoh.open(conf)
+
+            def on_sample(sample) -> None:
+                key = str(sample.key_expr)
+                n = len(sample.payload.to_bytes())
+                c = counts.setdefault(key, [0, 0])
+                c[0] += 1
+                c[1] += n
+                if key.endswith("/masks") and not first_masks:
+                    first_masks.append(time.time())
+
+            sub = session.declare_subscriber("**", on_sample)
+            start("alarm", "alarm", "--site", site, "--port", str(p.alarm))
+            start("notify", "notify", "--site", site, "--port", str(p.notify))
+            start("tracker", "tracker", "--site", site, "--room", ROOM_ID, "--port", str(p.tracker))
+            for port in (p.alarm, p.notify, p.tracker):
+                wait_port(port, 30.0)
+            cpu0 = {n: _proc_stats(pr.pid)["cpu_s"] for n, pr in procs.items()}
+            for c in ds.cameras:
+                start(f"capture-{c}", "capture", "--site", site, "--room", ROOM_ID, "--camera", c, "--port", str(p.capture[c]))
+            deadline = time.time() + 30
+            while not first_masks and time.time() < deadline:
+                time.sleep(0.01)
+            if not first_masks:
+                raise RuntimeError(f"no masks on the bus 30 s after starting the captures (logs: {logs})")
+            t_start = first_masks[0]
+            time.sleep(max(0.0, t_start + seconds - time.time()))
+            wall = time.time() - t_start
+            stats = {n: _proc_stats(pr.pid) for n, pr in procs.items() if pr.poll() is None}
+            dead = {n: pr.returncode for n, pr in procs.items() if pr.poll() is not None}
+            sub.undeclare()
+        finally:
+            if session is not None:
+                session.close()
+            for pr in procs.values():
+                stop(pr)
+        posts = sorted(r.t for r in fake.posts())
+        tails = {n: (logs / f"{n}.log").read_text()[-600:] for n in dead}
+    if dead:
+        raise RuntimeError(f"processes exited during the run: {dead}; log tails: {tails}")
+    targets = {"capture": 150.0, "tracker": 250.0, "alarm": 150.0, "notify": 150.0}
+    rss = []
+    for n, st in stats.items():
+        kind = n.split("-")[0]
+        cpu = st["cpu_s"] - cpu0.get(n, 0.0)
+        rss.append({"name": n, **st, "cpu_share": round(cpu / wall, 3), "target_mb": targets.get(kind),
+                    "ok": None if kind not in targets else st["vmhwm_mb"] <= targets[kind]})
+    room_cpu = sum(r["cpu_share"] for r in rss if r["name"] != "router")
+    by_kind: dict[str, list[int]] = {}
+    for key, (n, b) in counts.items():
+        k = key.split("/")
+        kind = "masks" if key.endswith("/masks") else k[3] if len(k) > 3 else key
+        agg = by_kind.setdefault(kind, [0, 0])
+        agg[0] += n
+        agg[1] += b
+    bandwidth = {k: {"messages": n, "bytes": b, "bytes_per_s": round(b / wall)} for k, (n, b) in sorted(by_kind.items())}
+    floor_t = next((e.t for e in ds.events if e.kind == "reached_floor"), None)
+    latency = None
+    if posts and floor_t is not None:
+        first = posts[0] - (t_start + floor_t)
+        latency = {"fall_to_first_request_s": round(first, 3), "minus_dwell_s": round(first - dwell, 3), "requests": len(posts)}
+    return {"scenario": "fall-forward", "cameras": len(ds.cameras), "dwell_s": dwell, "seconds": round(wall, 1), "processes": rss,
+            "room_cpu_cores": round(room_cpu, 3), "rooms_per_2_cores_estimate": round(2 / room_cpu, 1) if room_cpu else None,
+            "bandwidth": bandwidth, "bus_bytes_per_s": round(sum(b for _, b in counts.values()) / wall),
+            "latency": latency, "twilio_requests": len(posts)}
+
+
 # ------------------------------------------------------------------ the scenario library
 def library(mode: str) -> list[str]:
     from services.sim.scenario import library as names_of_library
@@ -251,6 +368,7 @@ SECTIONS: dict[str, Callable[..., dict]] = {
     "simulator": simulator,
     "alarm": alarm,
     "notify": notify,
+    "system": system,
 }
 
 
