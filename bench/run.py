@@ -163,9 +163,9 @@ def system(mode: str) -> dict:
 
     import yaml
     import zenoh
-
     from helpers.fake_twilio import FakeTwilio
     from helpers.procs import eldercare, stop, wait_port
+
     from services.demo.site import ROOM_ID, prepare
 
     dwell = 10.0 if mode == "quick" else 60.0
@@ -386,7 +386,7 @@ def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
     rec: dict[str, Any] = {"section": section, "mode": mode, "command": command, "date": now(), "machine": machine()}
     try:
         if section == "accuracy":
-            kw["previous"] = load("accuracy")
+            kw["previous"] = (load("accuracy") or {}).get("results")
         rec["results"] = SECTIONS[section](mode, **kw)
         rec["ok"] = not rec["results"].get("errors")
     except Exception as e:  # noqa: BLE001 - a failed section says so in the doc
@@ -440,8 +440,15 @@ def main(argv: list[str] | None = None) -> int:
         except Exception:  # noqa: BLE001 - the doc says when pictures are missing
             traceback.print_exc()
             failed.append("plots")
-    report.write(DOC, run={"command": f".venv/bin/python bench/run.py {argv_s}".strip(), "wall_s": round(time.perf_counter() - t0, 1),
-                           "date": now(), "failed": failed})
+    last = RESULTS / "last_run.json"
+    if args.report_only and last.exists():
+        run = json.loads(last.read_text())  # the doc names the run that produced the results, not this re-render
+    else:
+        run = {"command": f".venv/bin/python bench/run.py {argv_s}".strip(), "wall_s": round(time.perf_counter() - t0, 1),
+               "date": now(), "failed": failed}
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        last.write_text(json.dumps(run) + "\n")
+    report.write(DOC, run=run)
     print(f"wrote {DOC.relative_to(ROOT)} in {time.perf_counter() - t0:.0f} s" + (f"; FAILED: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 
