@@ -29,11 +29,11 @@ from .fitness import CameraRig, FitnessModel, Scores, combine
 from .races import RaceInfo, Races
 
 
-# centre probe (see TrackerCore._probe_centres): a 0.8 m square grid of 5 cm, at 50 % and 75 %
-# of the person's height; a point is inside the person where the motion fitness saturates
+# centre probe (see TrackerCore._probe_centres): a 0.8 m square grid of 5 cm, at 70 % and 85 %
+# of the person's height (chest and shoulders: a sitter's legs reach forward); a point is inside the person where the motion fitness saturates
 CENTRE_PROBE_HALF_M = 0.4
 CENTRE_PROBE_STEP_M = 0.05
-CENTRE_PROBE_LEVELS = (0.5, 0.75)
+CENTRE_PROBE_LEVELS = (0.7, 0.85)
 CENTRE_PROBE_SATURATION = 0.9
 CENTRE_PROBE_MIN_POINTS = 6
 CENTRE_PROBE_SPEED = 0.3  # m/s: faster races are walking people, left to the race mean
@@ -199,9 +199,12 @@ class TrackerCore:
         if found.any():  # the head is narrow: probe the top again through the middle of the person
             tops = np.where(found, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2])), tops)
         people = self._person_boxes()
+        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
+            if speed[r] >= CENTRE_PROBE_SPEED and info.top >= self.p.lying_top_m:  # walking: upright, the top is their stature
+                info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
@@ -213,7 +216,7 @@ class TrackerCore:
         Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
         nothing pulls a race to the middle of its person: one that lagged behind someone who
         stopped stays off-centre by up to the hull's half-width.  The centre of the saturated
-        part of a horizontal grid round the race, at chest and waist height, is the hull's
+        part of a horizontal grid round the race, at chest and shoulder height, is the hull's
         middle.  Motion only (colour masks also hold arms and the floor near feet); grid points
         nearer another race are not this race's; people lying down (long hulls) and walking
         (frame differencing trails them) are left to the race mean.
@@ -459,7 +462,8 @@ class TrackerCore:
         """Height of the published point (see TrackerParams.position_model)."""
         if self.p.position_model == "mean" or r.top is None:
             return z_mean
-        return max(r.top - self.p.head_to_torso_m, self.p.torso_fraction * r.top)
+        depth = self.p.head_to_torso_m if r.stature is None else self.p.torso_depth_fraction * r.stature
+        return max(r.top - depth, self.p.torso_fraction * r.top)
 
     def _track(self, r: RaceInfo, t: float, position: np.ndarray, velocity: np.ndarray, best: float) -> Track:
         x, y, z = position + self.p.lead_s * np.array([velocity[0], velocity[1], 0.0])

@@ -30,6 +30,7 @@ class RaceInfo:
     top: float | None = None  # smoothed height of the top of the person (m)
     anchor: np.ndarray | None = None  # where the race became still (no motion support), x-y
     person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> image box of the person
+    stature: float | None = None  # the person's height, learned from the top while they walk (m)
     centre: np.ndarray | None = None  # x-y of the middle of the person's hull (centre probe), None: not probed
 
 

@@ -21,6 +21,8 @@ def test_two_people_crossing_keep_their_identities():
     s = run.summary
     assert s["identity_switches"] == {"anna": 0, "bob": 0}, s
     assert min(s["tracked_fraction"].values()) >= 0.9
+    # 1.68 m and 1.80 m tall: the torso centre is found from each one's stature (the top while walking)
+    assert abs(s["median_z_bias_m"]) < 0.03, s
     assert s["longest_false_track_s"] < 2.0
 
 

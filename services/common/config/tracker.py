@@ -41,7 +41,8 @@ class TrackerParams(Model):
     centre_probe: bool = Field(True, description="For a person standing or sitting (not walking, not lying), publish the x-y of the middle of their visual hull, probed once per frame, instead of the race's fitness-weighted mean (inside the hull the fitness saturates, so a race that lagged behind someone who stopped stays off-centre). false: the paper's mean.")
     position_model: Literal["torso", "mean"] = Field(
         "torso", description="Height of the published point: 'mean' is the paper's fitness-weighted mean (the middle of the visual hull); 'torso' estimates the torso centre from the top of the race (see docs/TRACKER.md).")
-    head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person...")
+    head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person (until their stature is known)...")
+    torso_depth_fraction: float = Field(0.315, gt=0.0, lt=1.0, description="... once the person has walked and their stature (the top of a walking person) is known: this fraction of it below the top (anthropometry: the torso centre is at about 69 % of the stature)...")
     torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
     max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
     top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height.")
