@@ -75,19 +75,25 @@ def room(cams: dict[str, Camera]):
     return site_from_dict(doc).rooms[0]
 
 
+def settle_and_time(step, iterate, frames: dict[str, MaskFrame], iterations: int, settle_steps: int = 45) -> tuple[float, float]:
+    """Step a tracker ``settle_steps`` times on ``frames`` (races are born and confirmed), then
+    time ``iterations`` calls of ``iterate(t)``: -> (iterations per second, the clock reached)."""
+    t = 0.0
+    for _ in range(settle_steps):
+        t += 1 / 15
+        step(t, frames)
+    t0 = time.perf_counter()
+    for _ in range(iterations):
+        t += 1 / 15
+        iterate(t)
+    return iterations / (time.perf_counter() - t0), t
+
+
 def speed(people: int, cameras: int, iterations: int = 2000) -> dict:
     cams = rig(cameras)
     frames = masks(PEOPLE[:people], cams)
     core = TrackerCore(room(cams), cams, TrackerParams(seed=1))
-    t = 0.0
-    for _ in range(45):  # races are born and confirmed
-        t += 1 / 15
-        core.step(t, frames)
-    t0 = time.perf_counter()
-    for _ in range(iterations):
-        t += 1 / 15
-        core._iterate(t)
-    it_s = iterations / (time.perf_counter() - t0)
+    it_s, t = settle_and_time(core.step, core._iterate, frames, iterations)
     n = 100
     t0 = time.perf_counter()
     for _ in range(n):

@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import math
 import random
-import time
 from dataclasses import dataclass, field
 
 import cv2
@@ -397,7 +396,7 @@ def speed(people: int, cameras: int = 4, iterations: int = 20, settle_steps: int
     """Iterations per second of the loop tracker, measured as ``bench/bench_tracker.py speed``
     measures ours: the same synthetic 320x240 masks (upright cylinders in a 5 x 4 m room),
     races born and settled over ``settle_steps`` steps, then ``iterations`` iterations timed."""
-    from bench.bench_tracker import PEOPLE, masks, rig, room
+    from bench.bench_tracker import PEOPLE, masks, rig, room, settle_and_time
 
     if not 1 <= people <= len(PEOPLE):
         raise ValueError(f"people must be 1-{len(PEOPLE)} (the people bench/bench_tracker.py places), got {people}")
@@ -406,15 +405,7 @@ def speed(people: int, cameras: int = 4, iterations: int = 20, settle_steps: int
     cams = rig(cameras)
     frames = masks(PEOPLE[:people], cams)
     tracker = PaperLoopTracker(room(cams), cams, TrackerParams(seed=1))
-    t = 0.0
-    for _ in range(settle_steps):
-        t += 1 / 15
-        tracker.step(t, frames)
-    t0 = time.perf_counter()
-    for _ in range(iterations):
-        t += 1 / 15
-        tracker.iterate(t)
-    it_s = iterations / (time.perf_counter() - t0)
+    it_s, _ = settle_and_time(tracker.step, tracker.iterate, frames, iterations, settle_steps)
     return {"people": people, "cameras": cameras, "races": len(tracker.races), "iterations_per_s": round(it_s, 1)}
 
 
