@@ -8,11 +8,14 @@ scenario (a person walking through a furnished room, sensor noise), rendered bef
 renderer is not timed.
 
 1. processing + compression: ``CaptureCore.process`` (resize, motion, HSV, cell histograms, one
-   race colour mask and ROI histogram) + ``Masks.from_frame`` + ``encode``, at a processing
-   resolution of 320x240 and 640x480.  Target <= 1.5 ms at 320x240.
-2. file streams: a 640x480 15 fps video file (MJPG in AVI, written here) decoded by the
-   ``file://`` source as fast as possible and processed at 320x240; streams one core sustains =
-   frames per second / 15.  Target >= 8.
+   race colour mask and ROI histogram) + ``Masks.from_frame`` + ``encode``, at processing
+   resolutions of 160x120, 320x240, 480x360 and 640x480 (``PROCESSING_SIZES``; the 320x240
+   renders are resized, so the larger sizes carry upscaled detail).  Target <= 1.5 ms at 320x240.
+2. file streams: a 15 fps video file (MJPG in AVI, written here) at a camera's native size
+   (``SOURCE_SIZES``: 640x480, 1280x720, 1920x1080) decoded by the ``file://`` source as fast as
+   possible and processed 320 wide (320x240, or 320x180 for 16:9: the capture resizes every frame
+   to the processing size);
+   streams one core sustains = frames per second / 15.  Target >= 8 at 640x480.
 3. bus bytes per second of one camera: the encoded Masks messages of the scenario at 320x240,
    15 fps, with one race's colour model applied.  Target <= 30 KB/s.
 """
@@ -42,6 +45,8 @@ from services.sim.scenario import load_scenario  # noqa: E402
 from services.sim.world import Simulation  # noqa: E402
 
 FPS = 15.0
+PROCESSING_SIZES = ((160, 120), (320, 240), (480, 360), (640, 480))
+SOURCE_SIZES = ((640, 480), (1280, 720), (1920, 1080))
 
 
 def one_core() -> None:
@@ -79,16 +84,21 @@ def run_core(frames, size, model: ColourModel, timed: bool = True) -> tuple[list
     return times, sizes
 
 
-def file_streams(frames, seconds: float = 10.0) -> tuple[float, float]:
+def processing_size(source: tuple[int, int]) -> tuple[int, int]:
+    """320 wide at the source's aspect ratio (a 16:9 camera is processed at 320x180, as its site entry would say)."""
+    return 320, int(round(320 * source[1] / source[0]))
+
+
+def file_streams(frames, seconds: float = 10.0, size: tuple[int, int] = (640, 480)) -> tuple[float, float]:
     """-> (frames per second decoded + processed on one core, streams of 15 fps that makes)."""
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "walk-640x480.avi"
-        out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (640, 480))
+        path = Path(tmp) / f"walk-{size[0]}x{size[1]}.avi"
+        out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, size)
         for img, _ in frames:
-            out.write(cv2.resize(img, (640, 480)))
+            out.write(cv2.resize(img, size))
         out.release()
         src = open_source(str(path), fps=FPS, realtime=False, loop=True)
-        core = CaptureCore(CaptureParams(), "cam1", (320, 240))
+        core = CaptureCore(CaptureParams(), "cam1", processing_size(size))
         n, start = 0, time.perf_counter()
         while time.perf_counter() - start < seconds:
             img = src.read()
@@ -105,7 +115,7 @@ def measure(n_frames: int = 300, stream_seconds: float = 10.0) -> dict:
     frames = render(n_frames)
     skip = int(5 * FPS)  # past the 4 s background bootstrap (its one-off median is timed in the max)
     out: dict = {"frames": n_frames, "timed_from_frame": skip, "processing": {}}
-    for size in ((320, 240), (640, 480)):
+    for size in PROCESSING_SIZES:
         model = race_model(frames, size)
         times, sizes = run_core(frames, size, model)
         t = np.array(times[skip:]) * 1000
@@ -115,8 +125,10 @@ def measure(n_frames: int = 300, stream_seconds: float = 10.0) -> dict:
         if size == (320, 240):
             msg = statistics.mean(sizes[skip:])
             out["bus"] = {"bytes_per_message": round(msg), "bytes_per_s": round(msg * FPS), "fps": FPS}
-    rate, streams = file_streams(frames, stream_seconds)
-    out["file_streams"] = {"frames_per_s": round(rate), "streams_15fps": round(streams, 1), "seconds": stream_seconds}
+    out["file_streams"] = {}
+    for size in SOURCE_SIZES:
+        rate, streams = file_streams(frames, stream_seconds, size)
+        out["file_streams"][f"{size[0]}x{size[1]}"] = {"frames_per_s": round(rate), "streams_15fps": round(streams, 1), "seconds": stream_seconds}
     return out
 
 
@@ -131,8 +143,8 @@ def main() -> None:
     b = r["bus"]
     print(f"bus bytes per camera at 320x240@15 fps (motion + histograms + 1 race mask + header): "
           f"{b['bytes_per_message']:.0f} B/message, {b['bytes_per_s'] / 1000:.1f} KB/s")
-    f = r["file_streams"]
-    print(f"640x480 MJPG file decoded + processed at 320x240: {f['frames_per_s']:.0f} frames/s on one core = {f['streams_15fps']:.1f} streams of 15 fps")
+    for size, f in r["file_streams"].items():
+        print(f"{size} MJPG file decoded + processed 320 wide: {f['frames_per_s']:.0f} frames/s on one core = {f['streams_15fps']:.1f} streams of 15 fps")
 
 
 if __name__ == "__main__":

@@ -30,7 +30,8 @@ SECTIONS = [
     ("simulator", "Simulator"),
     ("alarm", "Alarm"),
     ("notify", "Notify"),
-    ("system", "Whole system: memory, bus bandwidth, rooms per box, end-to-end latency"),
+    ("system", "Whole system: memory, bus bandwidth, end-to-end latency"),
+    ("scale", "Rooms per box: a scale test over a real Zenoh router"),
     ("pictures", "Pictures"),
 ]
 
@@ -320,7 +321,10 @@ def s_capture(rec: dict | None) -> str:
 walking through a furnished room, sensor noise), rendered before timing. One race colour
 model (learnt from the walker with `boxes_from_hist`) applied in every frame with the walker's
 bounding box as ROI. Processing + compression = resize, motion, HSV of the motion pixels, cell
-histograms, 1 colour mask + ROI histogram, `Masks.from_frame` + `encode`. The largest single
+histograms, 1 colour mask + ROI histogram, `Masks.from_frame` + `encode`, at processing
+resolutions from 160x120 to 640x480 (the 320x240 renders resized: larger sizes carry upscaled
+detail). Camera sources: MJPG video files at a camera's native size, decoded and resized to a
+processing size 320 wide at the camera's aspect ratio (16:9 → 320x180). The largest single
 frame time is the one-off median of the 9 bootstrap frames at 4 s; the timed statistics start
 after the bootstrap. Standalone: `.venv/bin/python bench/bench_capture.py --frames 300`."""
     cmd = ".venv/bin/python bench/run.py --quick --only capture"
@@ -330,14 +334,17 @@ after the bootstrap. Standalone: `.venv/bin/python bench/bench_capture.py --fram
     r = rec["results"]
     p = r["processing"]
     rows = []
-    for size, target in (("320x240", "≤ 1.5 ms"), ("640x480", "")):
-        if size in p:
-            t = p[size]
-            rows.append([f"ms per frame, processing + compression at {size}", (f"mean {t['mean_ms']:.2f}, median {t['median_ms']:.2f}, "
-                         f"p95 {t['p95_ms']:.2f}, max {t['max_ms']:.1f}"), target])
-    f = r["file_streams"]
-    rows.append(["640x480 MJPG file (`file://`, FFmpeg decode) decoded + processed at 320x240",
-                 f"{f['frames_per_s']} frames/s = {f['streams_15fps']:g} streams of 15 fps on one core", "≥ 8 streams"])
+    for size, t in p.items():
+        rows.append([f"ms per frame, processing + compression at {size}", (f"mean {t['mean_ms']:.2f}, median {t['median_ms']:.2f}, "
+                     f"p95 {t['p95_ms']:.2f}, max {t['max_ms']:.1f}"), "≤ 1.5 ms" if size == "320x240" else ""])
+    streams = r["file_streams"]
+    if "frames_per_s" in streams:  # results of a run before several source sizes were measured
+        streams = {"640x480": streams}
+    for size, f in streams.items():
+        w, h = (int(v) for v in size.split("x"))
+        rows.append([f"{size} MJPG file (`file://`, FFmpeg decode) decoded + processed at 320x{round(320 * h / w)}",
+                     f"{f['frames_per_s']} frames/s = {f['streams_15fps']:g} streams of 15 fps on one core",
+                     "≥ 8 streams" if size == "640x480" else ""])
     b = r["bus"]
     rows.append(["bus bytes per camera, 320x240 @ 15 fps (motion + histograms + 1 race mask + header)",
                  f"{b['bytes_per_message']} B/message = {b['bytes_per_s'] / 1000:.1f} KB/s", "≤ 30 KB/s"])
@@ -405,8 +412,8 @@ camera**, which runs inside the capture process: about 5-8 ms of each frame, see
 client subscribed to `**` on the router counts every payload. End-to-end latency: the first
 Twilio request minus the wall time at which the faller reached the floor (scenario start = the
 first masks message on the bus, plus the simulator's `reached_floor` time), minus the dwell.
-Rooms per 2-core box is **an estimate** (2 cores ÷ one room's CPU), not a scale test of
-several rooms over the router — that test is not written yet."""
+"Rooms per 2-core box" here is only 2 cores ÷ this room's CPU, simulator rendering included;
+the measured number of rooms is in the next section."""
     cmd = ".venv/bin/python bench/run.py --quick --only system"
     bad = failure(rec, cmd)
     if bad:
@@ -417,7 +424,8 @@ several rooms over the router — that test is not written yet."""
              "–" if p.get("ok") is None else ("met" if p["ok"] else "**not met**"), f"{p['cpu_share'] * 100:.1f} %"] for p in r["processes"]]
     body.append(table(["process", "peak RSS (VmHWM)", "target", "", "CPU (one core)"], rows))
     body.append(f"**Whole-room CPU cost** (4 captures + tracker + alarm + notify): {r['room_cpu_cores'] * 100:.0f} % of one core "
-                f"→ about **{r['rooms_per_2_cores_estimate']:g} rooms of 4 cameras** on a 2-core box (estimate).")
+                f"→ {r['rooms_per_2_cores_estimate']:g} rooms of 4 simulated cameras per 2 cores (simulator included; measured without it: "
+                "next section).")
     bw = [[k, v["messages"], f"{v['bytes_per_s'] / 1000:.1f} KB/s"] for k, v in r["bandwidth"].items()]
     body.append(f"**Bus bandwidth of the room**: {r['bus_bytes_per_s'] / 1000:.1f} KB/s in all (masks of 4 cameras, colour models, "
                 "tracks, alarms, service status):\n\n" + table(["key (kind)", "messages", "bytes/s"], bw))
@@ -429,6 +437,45 @@ several rooms over the router — that test is not written yet."""
     else:
         body.append("**End-to-end latency: FAILED** — no Twilio request reached the fake Twilio during the run.")
     return "\n\n".join(body)
+
+
+def s_scale(rec: dict | None) -> str:
+    head = """How many rooms of 4 cameras at 320×240, 15 fps this machine sustains in real time, measured:
+`bench/bench_scale.py` deploys the site as processes on this box — one `eldercare router`, one
+`alarm`, one `notify` (console, dry run), and per room one `tracker` and 4 `capture`s — and
+adds rooms until one is not sustained. The cameras are MJPG video files rendered beforehand
+from the simulator's `cross-2` (two people walking and crossing: motion in every camera all
+the time), read by the captures' `file://` source paced at 15 fps and looped; every room plays
+the same videos, so no simulator runs during the test. A Zenoh client on the router (as a
+dashboard would be) listens to every masks and tracks message for the measured window, after
+the cameras' background learning and a settling time. **Sustained** = every camera publishes
+≥ 95 % of 15 masks/s, every tracker steps at ≥ 95 % of 15 Hz, and the 95th percentile of both
+lags is ≤ 250 ms. Masks lag: arrival on the bus − the frame's capture time (processing +
+compression + bus); tracks lag: arrival − the start of the tracker's step (its step time +
+bus). CPU: user + system time of each process over the window ÷ its length. Standalone:
+`.venv/bin/python bench/bench_scale.py --rooms 1 2 3`."""
+    cmd = ".venv/bin/python bench/run.py --quick --only scale"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    r = rec["results"]
+    rows = [[x["rooms"], x["cameras"], f"{x['masks_fps_min']:g} / {x['masks_fps_mean']:g}", f"{x['tracks_hz_min']:g} / {x['tracks_hz_mean']:g}",
+             f"{x['masks_lag_ms_median']:g} / {x['masks_lag_ms_p95']:g} ms", f"{x['tracks_lag_ms_median']:g} / {x['tracks_lag_ms_p95']:g} ms",
+             x["frames_dropped"], f"{x['capture_ms_per_frame']:g} ms", f"{x['tracker_step_ms']:g} ms", f"{x['cpu_cores_total']:g}",
+             ", ".join(f"{k} {v:g}" for k, v in x["cpu_cores_by_kind"].items()), "**yes**" if x["realtime"] else "no"] for x in r["rows"]]
+    peak = {}
+    for x in r["rows"]:
+        for k, v in x["rss_mb_max_by_kind"].items():
+            peak[k] = max(peak.get(k, 0.0), v)
+    cores = (rec.get("machine") or {}).get("cores", "?")
+    return "\n\n".join([
+        head, provenance(rec) + f" {r['rows'][0]['seconds'] if r['rows'] else '?'} s measured per row.",
+        table(["rooms", "cameras", "masks/s per camera (min / mean)", "tracks/s per room (min / mean)", "masks lag (median / p95)",
+               "tracks lag (median / p95)", "frames dropped", "capture ms/frame", "tracker ms/step", "CPU (cores)", "CPU by process kind",
+               "real time"], rows),
+        f"**{r['rooms_sustained']} room(s) of 4 cameras sustained in real time on this {cores}-core machine** "
+        f"(the next row, if shown, is the first that was not). Peak RSS over the runs: "
+        + ", ".join(f"{k} {v:.0f} MB" for k, v in sorted(peak.items())) + "."])
 
 
 def s_pictures(rec: dict | None) -> str:
@@ -446,7 +493,7 @@ faller reached the floor as a vertical line."""
 
 
 RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
-          "capture": s_capture, "simulator": s_simulator, "alarm": s_alarm, "notify": s_notify, "system": s_system,
+          "capture": s_capture, "simulator": s_simulator, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
           "pictures": s_pictures}
 SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results
 

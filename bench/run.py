@@ -262,6 +262,12 @@ def system(mode: str) -> dict:
             "latency": latency, "twilio_requests": len(posts)}
 
 
+def scale(mode: str) -> dict:
+    from bench.bench_scale import sweep
+
+    return sweep(max_rooms=4 if mode == "quick" else 6, seconds=15.0 if mode == "quick" else 40.0)
+
+
 # ------------------------------------------------------------------ the scenario library
 def library(mode: str) -> list[str]:
     from services.sim.scenario import library as names_of_library
@@ -369,6 +375,7 @@ SECTIONS: dict[str, Callable[..., dict]] = {
     "alarm": alarm,
     "notify": notify,
     "system": system,
+    "scale": scale,
 }
 
 
