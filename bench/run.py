@@ -265,7 +265,7 @@ def system(mode: str) -> dict:
 def scale(mode: str) -> dict:
     from bench.bench_scale import sweep
 
-    return sweep(max_rooms=4 if mode == "quick" else 6, seconds=15.0 if mode == "quick" else 40.0)
+    return sweep(max_rooms=4 if mode == "quick" else 6, seconds=10.0 if mode == "quick" else 30.0)
 
 
 # ------------------------------------------------------------------ the scenario library
