@@ -8,7 +8,7 @@
 # --- builder: the virtual environment, installed by the same script as `make venv` and CI ---
 FROM python:3.11-slim AS builder
 WORKDIR /src
-COPY pyproject.toml README.md ./
+COPY pyproject.toml README.md LICENSE ./
 COPY services ./services
 COPY deploy/install.sh ./deploy/install.sh
 RUN PYTHON=python3.11 sh deploy/install.sh /opt/eldercare . \

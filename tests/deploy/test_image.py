@@ -94,7 +94,8 @@ def test_image_copies_everything_the_install_needs_and_dockerignore_lets_it_thro
     builder = instructions()[0]
     copied = [args.split()[:-1] for op, args in builder if op == "COPY"]
     sources = {s for group in copied for s in group}
-    assert sources == {"pyproject.toml", "README.md", "services", INSTALL}
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert sources == {"pyproject.toml", project["readme"], *project["license-files"], "services", INSTALL}
     allowed = [line[1:].rstrip("/") for line in (ROOT / ".dockerignore").read_text().splitlines() if line.startswith("!")]
     assert sorted(allowed) == sorted(sources)
     assert "**" in (ROOT / ".dockerignore").read_text().splitlines()  # secrets, databases, .venv stay out
