@@ -29,6 +29,15 @@ Lighting: when more than ``lighting_change_fraction`` of the pixels differ from 
 or the mean brightness jumps by more than ``lighting_gain_change`` (lights on/off, auto
 exposure), the frame is a lighting change: the background and the previous frame are re-learnt
 from it at once and its motion mask is empty.  Motion is back to normal on the next frame.
+A re-learnt background holds whoever stayed still while it was learnt (someone asleep when the
+lights come on, someone standing in the dark): their ghost would show when they move off, until
+the next update ``beta`` later.  So the backgrounds in use before the last ``LIBRARY_SIZE``
+lighting changes are kept, each with what was behind its absorbed pixels put back (the best
+known empty room).  Once the new one is learnt, the stored one of the closest brightness (the
+lights back as they were; the most recent among equals) that predicts at least
+``LIBRARY_MATCH`` of it after a per-channel gain is relit, and the pixels where it differs are
+remembered with it as their earlier background, exactly like absorbed pixels: when the relit
+background shows there again, still, the pixel gets it back.
 """
 from __future__ import annotations
 
@@ -42,6 +51,8 @@ from services.common.config.capture import CaptureParams
 
 _KERNEL = np.ones((3, 3), np.uint8)
 BOOTSTRAP_SAMPLES = 9
+LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
+LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 
 
 @dataclass
@@ -88,6 +99,9 @@ class PaperBackground(MotionDetector):
         # shows again, still, the absorbed thing has gone and the pixel gets it back
         self._absorbed: np.ndarray | None = None
         self._prior: np.ndarray | None = None
+        self._library: list[tuple[np.ndarray, float]] = []  # (empty-room background, mean level) before lighting changes, newest last
+        self._after_change = False  # the background being learnt follows a lighting change
+        self.priors_from_library = 0
 
     @property
     def background(self) -> np.ndarray | None:
@@ -100,6 +114,7 @@ class PaperBackground(MotionDetector):
     def reset(self) -> None:
         self.background = self.previous = None
         self._absorbed = self._prior = None
+        self._library = []
 
     def _relearn(self, image: np.ndarray, t: float) -> None:
         self._absorbed = self._prior = None
@@ -128,6 +143,35 @@ class PaperBackground(MotionDetector):
             self._samples = None
             self.last_update = t
             self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool)
+            if self._after_change:
+                self._after_change = False
+                self._prior_from_library()
+
+    def _prior_from_library(self) -> None:
+        """After a lighting change: what differs from the chosen relit earlier background is remembered with it."""
+        level = float(self.background.mean())
+        best = None
+        for k, (old, old_level) in enumerate(self._library):
+            if old.shape != self.background.shape:
+                continue
+            predicted = relit(old, self.background)
+            differs = self._moving(self.background, predicted).view(bool)
+            if 1.0 - float(differs.mean()) < LIBRARY_MATCH:
+                continue
+            key = (round(abs(np.log(max(level, 1.0) / max(old_level, 1.0))) / 0.1), -k)  # closest light, then newest
+            if best is None or key < best[0]:
+                best = (key, predicted, differs)
+        if best is not None:
+            self._remember(best[2], best[1])
+            self.priors_from_library += 1
+
+    def _empty_room(self) -> tuple[np.ndarray, float]:
+        """The background with what was behind its absorbed pixels put back, and its mean level."""
+        bg = self.background
+        if self._absorbed is not None:
+            bg = bg.copy()
+            np.copyto(bg, self._prior, where=self._absorbed[:, :, None] if bg.ndim == 3 else self._absorbed)
+        return bg, float(bg.mean())
 
     def _moving(self, image: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """(H, W) uint8 0/1: pixels whose largest channel difference exceeds the threshold."""
@@ -152,7 +196,10 @@ class PaperBackground(MotionDetector):
         bg_moving = self._moving(image, self.background)
         if self._is_lighting_change(image, bg_moving):
             self.lighting_changes += 1
+            if self._samples is None:  # a learnt background, not one half-way through its bootstrap
+                self._library = [*self._library[-(LIBRARY_SIZE - 1):], self._empty_room()]
             self._relearn(image, t)
+            self._after_change = self._samples is not None
             return Motion(np.zeros(image.shape[:2], bool), lighting_change=True)
         frame_moving = self._moving(image, self.previous)
         mask = cv2.bitwise_or(bg_moving, frame_moving)
@@ -275,6 +322,19 @@ class PaperBackground(MotionDetector):
             keep |= np.asarray(protect, dtype=bool).view(np.uint8)
         where = keep.view(bool)
         np.copyto(target, old, where=where[:, :, None] if target.ndim == 3 else where)
+
+
+def relit(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``old`` times the per-channel gain that best maps it onto ``new`` (median ratio of the
+    pixels exposed in both): a background seen before under light that has changed by a factor."""
+    o = old.reshape(-1, old.shape[2] if old.ndim == 3 else 1).astype(np.float32)
+    n = new.reshape(o.shape).astype(np.float32)
+    ok = (o >= 16.0) & (n < 250.0)
+    gain = np.ones(o.shape[1], np.float32)
+    for c in range(o.shape[1]):  # the colour channels, not pixels
+        if ok[:, c].any():
+            gain[c] = np.median(n[ok[:, c], c] / o[ok[:, c], c])
+    return np.clip(old.astype(np.float32) * (gain if old.ndim == 3 else gain[0]), 0, 255).astype(np.uint8)
 
 
 def _drop_small_blobs(mask: np.ndarray, min_px: int) -> np.ndarray:

@@ -155,3 +155,34 @@ def test_a_person_absorbed_by_the_papers_update_leaves_no_ghost_when_they_go():
     assert det.updates == 1 and cover[85] < 0.05  # absorbed by the update at 5 s
     assert cover[91] > 0.5  # just gone: the ghost
     assert max(cover[i] for i in range(90 + int(2 * FPS), 90 + int(3.5 * FPS))) < 0.02  # back before the next update
+
+
+def test_someone_still_while_the_lights_come_back_leaves_no_ghost_when_they_go():
+    """The lights go off and on again while someone stays still (asleep, or standing in the dark):
+    the re-learnt background holds them.  The background from before the lights went off,
+    relit, says what is behind them, so when they go their spot heals within 2 s instead of
+    showing their ghost until the next beta update (4 min)."""
+    room = Room()
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0))
+    person_px = room.render([Person(x=150, y=215)])[1] > 0
+    still = lambda i: [Person(x=150 - 4 * (60 - i), y=215)] if 40 <= i < 60 else ([Person(x=150, y=215)] if 60 <= i < 300 else [])  # noqa: E731
+    gain = lambda i: 0.12 if 120 <= i < 200 else 1.0  # noqa: E731
+    cover = {}
+    for i in range(300 + int(4 * FPS)):
+        img, _ = room.render(still(i), gain=gain(i))
+        cover[i] = (det.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
+    assert det.lighting_changes >= 2 and det.priors_from_library >= 1
+    assert cover[250] < 0.05  # re-learnt with the still person in it: no motion there
+    assert cover[301] > 0.5  # just gone: the re-learnt background differs from the frame (a ghost)
+    assert max(cover[i] for i in range(300 + int(2 * FPS), 300 + int(4 * FPS))) < 0.02  # healed
+    assert det.updates == 0
+
+
+def test_a_background_is_relit_by_its_per_channel_gain():
+    from services.capture.background import relit
+
+    bg = Room(noise=0.0).render()[0]
+    dim = (bg.astype(np.float32) * np.array([0.5, 0.6, 0.7], np.float32)).astype(np.uint8)
+    assert np.abs(relit(bg, dim).astype(int) - dim).max() <= 2
+    grey = cv2.cvtColor(bg, cv2.COLOR_BGR2GRAY)
+    assert np.abs(relit(grey, grey // 2).astype(int) - grey // 2).max() <= 2
