@@ -1,5 +1,5 @@
-"""The capture service against real sources: an MJPEG camera on 127.0.0.1 that dies and comes back,
-cameras that never answer, corrupt frames, bad URIs; a real Zenoh router."""
+"""The capture service against real sources: an MJPEG camera and an RTSP camera on 127.0.0.1 that
+die and come back, cameras that never answer, corrupt frames, bad URIs; a real Zenoh router."""
 import threading
 import time
 
@@ -9,6 +9,7 @@ from capture.scenes import Person, Room
 from helpers.inproc import ServerThread, wait_until
 from helpers.mjpeg_server import MjpegServer
 from helpers.procs import free_port
+from helpers.rtsp_camera import RtspCamera
 from services.capture.service import CaptureService
 from services.common import keys
 from services.common.bus import Bus
@@ -44,8 +45,9 @@ def walking_frames():
     return lambda i: room.render([Person(x=40 + (2 * i) % 240, y=215)])[0]
 
 
-def test_masks_stop_when_the_mjpeg_camera_dies_and_flow_again_within_5_s_of_its_return(router, make_site):
-    cam = MjpegServer(walking_frames(), fps=15).start()
+@pytest.mark.parametrize("camera", [MjpegServer, RtspCamera], ids=["mjpeg", "rtsp"])
+def test_masks_stop_when_the_camera_dies_and_flow_again_within_5_s_of_its_return(router, make_site, camera):
+    cam = camera(walking_frames(), fps=15).start()
     site, _ = make_site(cam.url, router.endpoint)
     svc = CaptureService(site, "living", "cam1", port=free_port())
     listener = Listener(router.endpoint)

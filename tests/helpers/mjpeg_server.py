@@ -19,7 +19,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from .procs import free_port
+from .procs import cut_connections, free_port
 
 BOUNDARY = "myboundary"
 
@@ -80,11 +80,7 @@ class MjpegServer:
             self._server = None
         with self._lock:
             socks, self._socks = self._socks, []
-        for s in socks:
-            try:
-                s.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
+        cut_connections(socks)
         if self._thread is not None:
             self._thread.join(5)
 
