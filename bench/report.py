@@ -166,8 +166,11 @@ centroids triangulated over every camera pair with `cv2.triangulatePoints`, ghos
 the other cameras, nearest-neighbour tracking; its height is placed at the torso by the
 tracker's own rule so the 3D errors compare like with like. Each cell is **ours / baseline**.
 Quick mode scores the first seconds of each scene (column "scored"); full mode the whole
-scene. Targets: median ≤ 10 cm and p95 ≤ 20 cm for 1-3 people, no identity switch when people
-cross, no phantom over 2 s in an empty room."""
+scene. A false track is a track matched to nobody; a *phantom* is one off every person's body
+(a false track on someone's body is a second race on them, e.g. on the legs of a lying
+person): "longest phantom" is the longest time a track spent off every body. Targets: median
+≤ 10 cm and p95 ≤ 20 cm for 1-3 people, no identity switch when people cross, no phantom over
+2 s in an empty room."""
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad
@@ -183,8 +186,10 @@ cross, no phantom over 2 s in an empty room."""
         t.append([name, f"{r['seconds']:g} / {r['scenario_seconds']:g} s", r["people"],
                   f"{cm(o['median_error_m'])} / {cm(b['median_error_m'])}", f"{cm(o['p95_error_m'])} / {cm(b['p95_error_m'])}",
                   f"{o['identity_switches']} / {b['identity_switches']}", f"{pct(o['tracked_fraction'])} / {pct(b['tracked_fraction'])}",
-                  f"{o['longest_false_track_s']:g} / {b['longest_false_track_s']:g} s"])
-    body.append(table(["scenario", "scored", "people", "median 3D error", "p95", "identity switches", "tracked", "longest false track"], t))
+                  f"{o['longest_false_track_s']:g} / {b['longest_false_track_s']:g} s",
+                  f"{_num(o.get('longest_phantom_s'))} / {_num(b.get('longest_phantom_s'))} s"])
+    body.append(table(["scenario", "scored", "people", "median 3D error", "p95", "identity switches", "tracked", "longest false track",
+                       "longest phantom"], t))
     kept = [r for r in rows if r.get("kept_from_earlier_run")]
     if kept:
         body.append("¹ not run by this command: kept from an earlier run — " + "; ".join(
@@ -196,6 +201,10 @@ cross, no phantom over 2 s in an empty room."""
     for e in res.get("errors", []):
         body.append(f"**FAILED** scenario {e['scenario']} (seed {e['seed']}): `{e['error']}`\n\n```\n{e.get('traceback', '').rstrip()}\n```")
     return "\n\n".join(body)
+
+
+def _num(x: float | None) -> str:
+    return "–" if x is None else f"{x:g}"
 
 
 def _aggregate(rows: list[dict]) -> list[list]:

@@ -282,6 +282,7 @@ def _summary(s: dict) -> dict:
             "identity_switches": sum(s["identity_switches"].values()),
             "tracked_fraction": round(float(np.mean(tracked)), 4) if tracked else None,
             "false_track_s": s["false_track_s"], "longest_false_track_s": s["longest_false_track_s"],
+            "duplicate_track_s": s.get("duplicate_track_s"), "longest_phantom_s": s.get("longest_phantom_s"),
             "track_z_by_posture": s["track_z_by_posture"]}
 
 

@@ -6,7 +6,11 @@ assignments, nearest first, gated at ``gate_m`` in 3D). Reported:
 - the fraction of frames each person is tracked (after ``grace_s`` from entering);
 - identity switches: a person's matched track changes and the new one holds for ``hold_s``
   (a one-frame swap while two people touch is an ambiguity of the matching, not a switch);
-- false tracks: tracks matched to nobody, as track-seconds, and the longest such track.
+- false tracks: tracks matched to nobody, as track-seconds, and the longest such track; of
+  those, *duplicates* lie on a person's body (within ``ON_BODY_M`` in x-y of the line from
+  their head through their centroid to as far beyond it, about their feet, and no higher than
+  their head: a second race on the legs of someone lying down), and *phantoms* on nobody
+  (the longest phantom is the longest time a track spent off every body).
 The first ``warmup_s`` (2 s) are not scored: capture learns its background then, and anyone in
 view at start leaves a short-lived ghost (docs/TRACKER.md).
 """
@@ -16,6 +20,8 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
+
+ON_BODY_M = 0.35  # the tracker's claim radius
 
 
 @dataclass
@@ -28,6 +34,8 @@ class Score:
     switches: dict[str, int] = field(default_factory=dict)
     false_track_s: float = 0.0
     longest_false_s: float = 0.0
+    duplicate_track_s: float = 0.0
+    longest_phantom_s: float = 0.0
     z_by_posture: dict[str, list[float]] = field(default_factory=dict)
     switch_log: list[tuple] = field(default_factory=list)  # (t, person, old track, new track)
 
@@ -44,6 +52,8 @@ class Score:
             "identity_switches": dict(self.switches),
             "false_track_s": round(self.false_track_s, 2),
             "longest_false_track_s": round(self.longest_false_s, 2),
+            "duplicate_track_s": round(self.duplicate_track_s, 2),
+            "longest_phantom_s": round(self.longest_phantom_s, 2),
             "track_z_by_posture": {k: {"median": round(float(np.median(v)), 3), "p5": round(float(np.percentile(v, 5)), 3),
                                         "p95": round(float(np.percentile(v, 95)), 3)} for k, v in self.z_by_posture.items()},
         }
@@ -67,6 +77,16 @@ def _match(people: np.ndarray, tracks: np.ndarray, gate: float) -> list[tuple[in
     return best
 
 
+def on_body(track: np.ndarray, person: dict) -> bool:
+    """The track lies on the person's body (see the module docstring)."""
+    head = np.asarray(person.get("head") or person["torso"], float)
+    centre = np.asarray(person.get("centroid") or person["torso"], float)
+    a, b = head[:2], 2 * centre[:2] - head[:2]
+    ab = b - a
+    u = 0.0 if not ab.any() else float(np.clip(np.dot(track[:2] - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return bool(np.linalg.norm(track[:2] - (a + u * ab)) <= ON_BODY_M and track[2] <= head[2] + 0.2)
+
+
 class Evaluator:
     def __init__(self, gate_m: float = 0.75, grace_s: float = 1.0, hold_s: float = 0.5, warmup_s: float = 2.0):
         self.gate = gate_m
@@ -78,6 +98,7 @@ class Evaluator:
         self._last_id: dict[str, int] = {}
         self._entered: dict[str, float] = {}
         self._false_since: dict[int, float] = {}
+        self._phantom_since: dict[int, float] = {}
         self._dt = None
         self._t_prev = None
 
@@ -125,9 +146,17 @@ class Evaluator:
         for k, track in enumerate(tracks):
             if k in matched_tracks:
                 self._false_since.pop(track["id"], None)
+                self._phantom_since.pop(track["id"], None)
                 continue
             since = self._false_since.setdefault(track["id"], t)
             s.false_track_s += dt
             s.longest_false_s = max(s.longest_false_s, t - since)
-        for tid in set(self._false_since) - {tr["id"] for tr in tracks}:
-            self._false_since.pop(tid)
+            if any(on_body(T[k], person) for person in present):
+                s.duplicate_track_s += dt
+                self._phantom_since.pop(track["id"], None)
+            else:
+                s.longest_phantom_s = max(s.longest_phantom_s, t - self._phantom_since.setdefault(track["id"], t))
+        ids = {tr["id"] for tr in tracks}
+        for since in (self._false_since, self._phantom_since):
+            for tid in set(since) - ids:
+                since.pop(tid)
