@@ -36,6 +36,9 @@ CENTRE_PROBE_STEP_M = 0.05
 CENTRE_PROBE_LEVELS = (0.7, 0.85)
 CENTRE_PROBE_SATURATION = 0.9
 CENTRE_PROBE_MIN_POINTS = 6
+# a region smaller than this per level (m^2; half the chest section of a slim adult) was cut by a
+# view that sees only part of the person (furniture or someone else in front): that view is left out
+CENTRE_PROBE_MIN_AREA_M2 = 0.025
 CENTRE_PROBE_SPEED = 0.3  # m/s: faster races are walking people, left to the race mean
 
 
@@ -194,10 +197,13 @@ class TrackerCore:
         # ROIs and cells are read by capture in the real (distorted) image
         uv = np.stack([np.rint(self.rig.project_image(c, pts)) for c in range(C)]).astype(np.int64).reshape(C, R, M, 2)
         tops = self._probe_tops()
-        centres = self._probe_centres(tops) if self.p.centre_probe else np.full((len(races), 2), np.nan)
+        # the probe's levels are fractions of the person's height: the smoothed top (probed through
+        # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
+        heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
+        centres = self._probe_centres(heights) if self.p.centre_probe else np.full((len(races), 2), np.nan)
         found = ~np.isnan(centres).any(axis=1)
-        if found.any():  # the head is narrow: probe the top again through the middle of the person
-            tops = np.where(found, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2])), tops)
+        if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
+            tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
         people = self._person_boxes()
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         for r, info in enumerate(races.info[:R]):
@@ -237,13 +243,26 @@ class TrackerCore:
         pts[..., 2] = (np.asarray(CENTRE_PROBE_LEVELS)[None, :] * tops[probe, None])[:, :, None]
         flat = pts.reshape(-1, 3)
         s = self.fitness.evaluate(flat)
-        fit = combine(s.p_mov, s.seen, False).reshape(len(probe), L * G)
-        ok = (fit >= CENTRE_PROBE_SATURATION) & (s.seen.sum(axis=0) >= 2).reshape(len(probe), L * G)
-        xy = pts[..., :2].reshape(len(probe), L * G, 2)
+        P = len(probe)
+        # saturated in every camera that sees the point (row 0) and with each camera left out (rows 1..C)
+        mov = np.where(s.seen, s.p_mov, 0.0)
+        total, views = mov.sum(axis=0), s.seen.sum(axis=0)
+        totals = np.concatenate([total[None], total[None] - mov])  # (1 + C, N)
+        counts = np.concatenate([views[None], views[None] - s.seen])
+        ok = ((totals >= CENTRE_PROBE_SATURATION * counts) & (counts >= 2)).reshape(-1, P, L * G)
+        xy = pts[..., :2].reshape(P, L * G, 2)
         if R > 1:  # a grid point nearer another race belongs to that one
             d = ((xy[:, :, None, :] - races.position[None, None, :, :2]) ** 2).sum(axis=-1)  # (P, L*G, R)
-            ok &= d.argmin(axis=2) == probe[:, None]
-        n = ok.sum(axis=1)
+            ok &= (d.argmin(axis=2) == probe[:, None])[None]
+        n = ok.sum(axis=2)  # (1 + C, P)
+        # furniture (or someone else) hiding part of the person in one view cuts the region to the
+        # side that view still sees, smaller than anyone's chest: leave out the view whose omission
+        # leaves the largest region (with four cameras or more, as the races leave out their worst)
+        use = np.zeros(P, int)
+        if self.fitness.drop_worst and self.fitness.active.sum() >= 4:
+            cut = n[0] < L * CENTRE_PROBE_MIN_AREA_M2 / CENTRE_PROBE_STEP_M ** 2
+            use = np.where(cut, 1 + n[1:].argmax(axis=0), 0)
+        ok, n = ok[use, np.arange(P)], n[use, np.arange(P)]
         centre = (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
         out[probe] = np.where(n[:, None] >= CENTRE_PROBE_MIN_POINTS, centre, np.nan)
         return out

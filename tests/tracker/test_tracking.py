@@ -74,6 +74,17 @@ def test_a_still_person_stays_tracked_after_the_background_absorbed_them():
     assert len(ids) == 1
 
 
+def test_a_sitter_partly_hidden_in_one_view_is_published_at_their_middle():
+    """On the sofa, the wardrobe hides the sitter's left side from cam1: the part of the centre
+    probe's grid saturated in all four views is then a sliver at his right side (14 cm off); the
+    view that cuts it is left out."""
+    run = run_scenario("sit-sofa-5min", 20)
+    err = [np.linalg.norm(np.subtract([tr[0]["x"], tr[0]["y"]], truth[0]["torso"][:2]))
+           for t, tr, truth in run.steps if t > 8.0 and truth and truth[0]["posture"] == "sitting" and len(tr) == 1]
+    assert len(err) > 100
+    assert np.median(err) < 0.09, np.median(err)
+
+
 def test_a_race_that_merges_into_another_is_reported_lost_with_the_one_it_merged_into():
     """A second race on a lying body merges into the first: the alarm service must learn that it
     is the same person (not a track lost near the floor), so the tracker says which one goes on."""
