@@ -263,8 +263,12 @@ class TrackerCore:
             cut = n[0] < L * CENTRE_PROBE_MIN_AREA_M2 / CENTRE_PROBE_STEP_M ** 2
             use = np.where(cut, 1 + n[1:].argmax(axis=0), 0)
         ok, n = ok[use, np.arange(P)], n[use, np.arange(P)]
+        # the views left may not close the region (two of them look along one direction): when it
+        # reaches the grid's edge its centre is the grid's, not the person's; the race mean stays
+        edge = np.tile((np.abs(grid) > CENTRE_PROBE_HALF_M - CENTRE_PROBE_STEP_M / 2).any(axis=1), L)
+        open_ = (use > 0) & (ok & edge[None]).any(axis=1)
         centre = (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
-        out[probe] = np.where(n[:, None] >= CENTRE_PROBE_MIN_POINTS, centre, np.nan)
+        out[probe] = np.where(((n >= CENTRE_PROBE_MIN_POINTS) & ~open_)[:, None], centre, np.nan)
         return out
 
     def _person_boxes(self) -> list[list[tuple[int, int, int, int] | None]]:
