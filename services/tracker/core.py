@@ -39,6 +39,7 @@ CENTRE_PROBE_MIN_POINTS = 6
 # a region smaller than this per level (m^2; half the chest section of a slim adult) was cut by a
 # view that sees only part of the person (furniture or someone else in front): that view is left out
 CENTRE_PROBE_MIN_AREA_M2 = 0.025
+TOP_GAP_M = 0.1  # the longest unsupported stretch of the top probe's column that is bridged (the neck)
 CENTRE_PROBE_SPEED = 0.3  # m/s: faster races are walking people, left to the race mean
 
 
@@ -318,6 +319,14 @@ class TrackerCore:
         best = fit.max(axis=1, keepdims=True)
         ok = (fit >= self.floor + 0.5 * (best - self.floor)) & (views >= min(2, int(self.fitness.active.sum())))
         ok &= z[None] <= self.p.max_height_m
+        # the neck is narrow: it can fall under the threshold for a step or two (with three
+        # cameras, one lost, nearly always), and the top would end at the shoulders; so a run of
+        # unsupported heights up to TOP_GAP_M long between supported ones counts as supported
+        gap, bridged = int(round(TOP_GAP_M / step)), ok.copy()
+        for a in range(1, gap + 1):  # a steps down to support, b steps up to it: a run of a + b - 1
+            for b in range(1, gap + 2 - a):
+                bridged[:, a:K - b] |= ok[:, :K - a - b] & ok[:, a + b:]
+        ok = bridged
         start = np.clip(np.rint(races.position[:, 2] / step).astype(int), 0, K - 1)
         above = np.arange(K)[None] >= start[:, None]
         end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
