@@ -16,8 +16,11 @@ Two refinements of the paper, both measured in tests/capture/test_background.py:
   keeps its old background, so a person walking past at that moment is not stamped into it as
   a ghost; a person who sits still has no frame difference and *is* absorbed, as in the paper;
 - ``protect`` (the pixels of tracked races, from capture's colour masks) keeps chosen pixels out
-  of the update, so a person who sits still is not absorbed and leaves no ghost when they go.
-  Off unless the caller passes it (``CaptureParams.protect_tracked``).
+  of the update, so a person who sits still is not absorbed and leaves no ghost when they go;
+  so do the motion pixels inside ``tracked`` (the person boxes of tracked races): colour covers
+  only the clothes the race learned, and a sitter's head and trousers taken into the
+  background would leave the tracker a shirt (the top 0.2 m low), a fallen person's legs a
+  torso.  Off unless the caller passes them (``CaptureParams.protect_tracked``).
 
 Start-up: a background taken from the first frame would hold whoever is in view and show
 their ghost until the first update, ``beta`` later.  So for the first ``bootstrap_s`` seconds
@@ -219,6 +222,9 @@ class PaperBackground(MotionDetector):
                 self.previous = image
                 return Motion(np.zeros(image.shape[:2], bool), settling=True)
         elif t - self.last_update >= self.p.beta_s:
+            if tracked is not None:  # the silhouettes of tracked people stay out of the update too
+                tracked = np.asarray(tracked, dtype=bool) & mask.view(bool)
+                protect = tracked if protect is None else (np.asarray(protect, dtype=bool) | tracked)
             self._update(image, t, mask, frame_moving, protect)
             updated = True
         elif (self.p.ghost_s > 0 or self._learned_ghosts is not None or self._absorbed is not None) and t >= self._next_ghost_check:

@@ -186,3 +186,26 @@ def test_a_background_is_relit_by_its_per_channel_gain():
     assert np.abs(relit(bg, dim).astype(int) - dim).max() <= 2
     grey = cv2.cvtColor(bg, cv2.COLOR_BGR2GRAY)
     assert np.abs(relit(grey, grey // 2).astype(int) - grey // 2).max() <= 2
+
+
+def test_a_tracked_persons_silhouette_is_kept_out_of_the_update_but_the_rest_of_their_box_is_not():
+    """The person box of a tracked race (from the tracker) keeps what moves inside it out of the
+    paper's update, head and trousers included, which no colour model protects; the background
+    around the person inside the box is still updated (it follows the light)."""
+    room = Room()
+    det = PaperBackground(CaptureParams(beta_s=10.0, bootstrap_s=0.0, ghost_s=0.0))
+    person_px = room.render([Person(x=60, y=215)])[1] > 0
+    ys, xs = np.nonzero(person_px)
+    box = np.zeros_like(person_px)
+    box[ys.min() - 10:ys.max() + 1, xs.min() - 10:xs.max() + 11] = True
+    sitter = lambda i: [Person(x=60, y=215)] if i >= 15 else []
+    gain = lambda i: 1.0 if i < 100 else 0.97  # the light drifts a little before the update at 10 s
+    cover = {}
+    for i in range(200):
+        img, _ = room.render(sitter(i), gain=gain(i))
+        m = det.apply(img, i / FPS, tracked=box)
+        cover[i] = (m.mask & person_px).mean() / person_px.mean()
+    assert det.updates >= 1 and min(cover[i] for i in range(160, 200)) > 0.9  # still seen after the update
+    around = box & ~cv2.dilate(person_px.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    drifted = room.render([], gain=0.97)[0]
+    assert np.abs(det.background[around].astype(int) - drifted[around].astype(int)).mean() < 3.0  # updated around them
