@@ -24,7 +24,7 @@ class CaptureParams(Model):
         0.3, gt=0.0, le=1.0, description="A jump of the mean brightness by more than this share (lights on/off, auto exposure) is a lighting change too."
     )
     protect_tracked: bool = Field(
-        True, description="Keep the pixels of tracked races (their colour masks inside their ROI) out of background updates, so a person who sits still is not absorbed (the paper absorbs them)."
+        True, description="Keep the pixels of tracked races (their colour masks inside their ROI, and what moves inside their person boxes) out of background updates, so a person who sits still is not absorbed (the paper absorbs them)."
     )
     colour_scope: Literal["roi", "frame"] = Field(
         "roi", description="roi: a race's colour mask only inside its ROI for this camera, widened by roi_margin (no ROI: no mask); frame: over the whole frame."
