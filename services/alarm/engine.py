@@ -31,6 +31,7 @@ class TrackWatch:
     track_id: int
     detector: FallDetector
     last_t: float
+    age_s: float = 0.0  # how long the track has been followed: the tracker's age, or since the engine first saw it
     fall: str | None = None  # id of the open fall alarm it carries
     merged: str | None = None  # id of the open fall alarm it is a second track of (the same lying person)
     handled: bool = False  # a carer closed this low episode's alarm: raise no new one until the person is up
@@ -162,11 +163,12 @@ class AlarmEngine:
         out: list[AlarmChange] = []
         w = rs.watches.get(tr.id)
         if w is None:
-            w = rs.watches[tr.id] = TrackWatch(tr.id, FallDetector(self.rule, rs.floor), t)
+            w = rs.watches[tr.id] = TrackWatch(tr.id, FallDetector(self.rule, rs.floor), t, age_s=float(tr.age_s))
             self._link(room, t, w, tr)
         if not w.detector.update(t, tr.x, tr.y, tr.z):
             self.dropped_samples += 1
             return out
+        w.age_s = max(float(tr.age_s), w.age_s + max(0.0, t - w.last_t))
         w.last_t = t
         det = w.detector
         x, y, _ = det.position
@@ -265,9 +267,13 @@ class AlarmEngine:
         x, y, _ = det.position
         if w.merged or self._nearby_fall(room, x, y, self.rule.merge_radius_m):
             return []
-        if det.near_floor and not w.handled and not rs.zones.rest_zone(x, y, t):
-            return [self._open_fall(room, t, w, det.low_since if det.low else t, "track lost near the floor", lost=True)]
-        return []
+        if not det.near_floor or w.handled or rs.zones.rest_zone(x, y, t):
+            return []
+        if not det.low and w.age_s < self.rule.lost_min_age_s:
+            return []  # on its way down, born a moment ago: a race on a ghost sinks as the ghost heals
+        if not det.low and rs.zones.door(x, y):
+            return []  # on its way down in a doorway: a race sinks as the person passes it and leaves
+        return [self._open_fall(room, t, w, det.low_since if det.low else t, "track lost near the floor", lost=True)]
 
     def _link(self, room: str, t: float, w: TrackWatch, tr: Track) -> None:
         """A new track: is it the person of an open alarm whose track was lost?"""

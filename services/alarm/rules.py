@@ -137,12 +137,17 @@ class ActiveZone:
 
 
 class ZoneMap:
-    """A room's rest and risky zones, with their time windows in the site's timezone."""
+    """A room's rest, risky and door zones, with their time windows in the site's timezone."""
 
     def __init__(self, zones: list[Zone], tz: str):
         made = [ActiveZone(z, TimeWindow.parse(z.active, tz) if z.active else None) for z in zones]
         self.rest = [z for z in made if z.zone.kind == "rest"]
         self.risky = [z for z in made if z.zone.kind == "risky"]
+        self.doors = [z for z in made if z.zone.kind == "door"]
+
+    def door(self, x: float, y: float) -> str | None:
+        """The id of the door zone that holds (x, y), if any."""
+        return next((z.zone.id for z in self.doors if z.contains(x, y)), None)
 
     def rest_zone(self, x: float, y: float, t: float) -> str | None:
         """The id of the active rest zone that holds (x, y), if any."""

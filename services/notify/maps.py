@@ -13,6 +13,7 @@ from services.common.config.site import Room
 SIZE_PX = 480
 MARGIN_PX = 24
 _REST, _RISKY, _WALL, _PERSON, _TEXT = (120, 200, 120), (60, 150, 250), (60, 60, 60), (40, 40, 220), (30, 30, 30)
+_ZONE = {"rest": _REST, "risky": _RISKY, "door": (200, 200, 200)}
 
 
 def draw_map(room: Room, x: float | None, y: float | None) -> bytes:
@@ -26,7 +27,7 @@ def draw_map(room: Room, x: float | None, y: float | None) -> bytes:
         return int(round(MARGIN_PX + (px_x - x0) * scale)), int(round(h - 20 - MARGIN_PX - (px_y - y0) * scale))
 
     for zone in room.zones:
-        cv2.rectangle(img, px(zone.min[0], zone.max[1]), px(zone.max[0], zone.min[1]), _REST if zone.kind == "rest" else _RISKY, -1)
+        cv2.rectangle(img, px(zone.min[0], zone.max[1]), px(zone.max[0], zone.min[1]), _ZONE[zone.kind], -1)
         tx, ty = px(zone.min[0], zone.max[1])
         cv2.putText(img, zone.id, (tx + 3, ty + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, _TEXT, 1, cv2.LINE_AA)
     cv2.rectangle(img, px(x0, y1), px(x1, y0), _WALL, 3)

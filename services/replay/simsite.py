@@ -9,6 +9,18 @@ from ..sim.export import site_document
 from ..sim.world import Simulation
 
 
+DOOR_DEPTH_M = 0.6  # a door zone reaches this far into the room, and 0.2 m past each side of the door
+
+
+def door_zone(door, size) -> dict:
+    """The door zone an installer would mark for a scenario's door (south: y = 0, west: x = 0)."""
+    lo, hi = door.at - door.width / 2 - 0.2, door.at + door.width / 2 + 0.2
+    w, d = float(size[0]), float(size[1])
+    box = {"south": ((lo, 0.0), (hi, DOOR_DEPTH_M)), "north": ((lo, d - DOOR_DEPTH_M), (hi, d)),
+           "west": ((0.0, lo), (DOOR_DEPTH_M, hi)), "east": ((w - DOOR_DEPTH_M, lo), (w, hi))}[door.wall]
+    return {"id": f"door-{door.id}", "kind": "door", "min": list(box[0]), "max": list(box[1])}
+
+
 def site_for_simulation(sim: Simulation, cameras: list[str] | None = None, tracker: dict[str, Any] | None = None,
                         rules: dict[str, Any] | None = None, room: dict[str, Any] | None = None,
                         cameras_override: dict[str, Camera] | None = None) -> Site:
@@ -28,6 +40,7 @@ def site_for_simulation(sim: Simulation, cameras: list[str] | None = None, track
     furniture = sim.scenario.room.furniture
     r["zones"] = [{"id": f.id, "kind": "rest", "min": list(f.min[:2]), "max": list(f.max[:2])}
                   for f in furniture if f.kind in ("bed", "sofa")]
+    r["zones"] += [door_zone(d, sim.scenario.room.size) for d in sim.scenario.room.doors]  # and where people leave
     r["furniture"] = [{"id": f.id, "kind": f.kind, "min": list(f.min[:2]), "max": list(f.max[:2])} for f in furniture]
     if tracker:
         r["tracker"] = tracker

@@ -113,10 +113,31 @@ def test_a_track_lost_while_low_keeps_the_alarm_running_to_confirmation(engine):
 
 def test_a_track_lost_on_its_way_down_raises_a_suspected_alarm(engine):
     # behind the sofa: the track dies mid-fall, before the median is low
-    frames = stream([Person(1, MID, fall(at=2.0, takes=1.0), dies=2.7)], until=30.0)
+    frames = stream([Person(1, MID, fall(at=5.0, takes=1.0), dies=5.7)], until=33.0)
     changes = run(engine, frames)
     assert states(changes) == ["suspected", "confirmed"]
     assert "lost near the floor" in changes[0].reason
+
+
+def test_a_track_of_a_few_seconds_lost_on_its_way_down_raises_nothing(engine):
+    # a race born on a ghost (someone just walked off a spot the background held) sinks as the
+    # ghost heals and dies: followed for less than lost_min_age_s (4 s), it was nobody
+    frames = stream([Person(1, MID, fall(at=1.0, takes=2.0), dies=2.6)], until=70.0)
+    assert run(engine, frames) == []
+    # the same, followed for 5 s before it sank: a person lost on the way down
+    frames = stream([Person(2, MID, fall(at=4.0, takes=2.0), dies=5.6)], until=70.0)
+    assert states(run(engine, frames)) == ["suspected", "confirmed"]
+
+
+def test_a_track_lost_in_a_door_zone_on_its_way_down_left_the_room():
+    door = {"id": "hall", "kind": "door", "min": [MID[0] - 0.5, MID[1] - 0.5], "max": [MID[0] + 0.5, MID[1] + 0.5]}
+    site = make_site(zones={"living": [door]}, dwell_s=20.0)
+    engine = AlarmEngine(site)
+    assert run(engine, stream([Person(1, MID, fall(at=5.0, takes=1.0), dies=5.7)], until=70.0)) == []
+    # but someone who lay low in the doorway before the track was lost did fall there
+    engine = AlarmEngine(site)
+    changes = run(engine, stream([Person(1, MID, fall(at=5.0, takes=1.0), dies=12.0)], until=70.0))
+    assert states(changes) == ["suspected", "confirmed"]
 
 
 def test_a_standing_track_that_is_lost_raises_nothing(engine):

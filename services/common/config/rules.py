@@ -27,6 +27,8 @@ class FallRule(Model):
     dwell_s: float = Field(60.0, gt=0.0, description="Time on the floor before a fall alarm is confirmed (paper: a minute).")
     hysteresis_m: float = Field(0.15, ge=0.0, description="A track must rise this far above the threshold to count as up again.")
     getup_s: float = Field(2.0, ge=0.0, description="Time above threshold + hysteresis needed to cancel or resolve.")
+    lost_min_age_s: float = Field(4.0, ge=0.0, description="A track lost on its way down (not yet low) opens a fall alarm only if it was followed for at "
+                                  "least this long (a race born on a ghost lives a few seconds and sinks as the ghost heals).")
     lost_track_hold_s: float = Field(600.0, ge=0.0, description="A track lost while low keeps waiting this long for the person to reappear nearby "
                                      "(a new track born there that stands up cancels or resolves the alarm); the alarm itself stays open "
                                      "until the person is seen up or a carer closes it.")
@@ -42,7 +44,9 @@ class FallRule(Model):
 
 class Zone(Model):
     id: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
-    kind: Literal["rest", "risky"]
+    kind: Literal["rest", "risky", "door"] = Field(description="rest: lying there is normal (bed, sofa); risky: an alert after dwell_s inside the "
+                                                   "active window; door: where people leave the room (a track lost there while on its "
+                                                   "way down left; only one lost after it lay low opens a fall alarm).")
     min: tuple[float, float] = Field(description="Zone corner (x, y) in room coordinates, metres.")
     max: tuple[float, float]
     active: tuple[str, str] | None = Field(None, description="Local time window HH:MM-HH:MM in the site's timezone, e.g. ('23:00', '06:00'); "
