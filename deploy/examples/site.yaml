@@ -43,7 +43,7 @@ rooms:
     zones:
       - {id: sofa, kind: rest, min: [0.3, 2.9], max: [2.3, 3.8]}   # lying on the sofa is normal
       - {id: front-door, kind: risky, min: [4.2, 0.0], max: [5.0, 0.8], active: ["23:00", "06:00"], dwell_s: 10}
-      - {id: hall, kind: door, min: [4.0, 0.0], max: [5.2, 0.6]}   # people leave here: a track lost on its way down left
+      - {id: hall, kind: door, min: [4.0, -0.5], max: [5.2, 0.6]}  # people leave here (the zone reaches out through the door)
 
   - id: bedroom
     bounds: {min: [0, 0, 0], max: [3.5, 3.0, 2.5]}

@@ -9,15 +9,16 @@ from ..sim.export import site_document
 from ..sim.world import Simulation
 
 
-DOOR_DEPTH_M = 0.6  # a door zone reaches this far into the room, and 0.2 m past each side of the door
+DOOR_DEPTH_M = 0.6  # a door zone reaches this far into the room, 0.5 m out through the door, 0.2 m past its sides
+DOOR_OUT_M = 0.5  # a track leaving is last seen on the threshold or just past it
 
 
 def door_zone(door, size) -> dict:
     """The door zone an installer would mark for a scenario's door (south: y = 0, west: x = 0)."""
     lo, hi = door.at - door.width / 2 - 0.2, door.at + door.width / 2 + 0.2
-    w, d = float(size[0]), float(size[1])
-    box = {"south": ((lo, 0.0), (hi, DOOR_DEPTH_M)), "north": ((lo, d - DOOR_DEPTH_M), (hi, d)),
-           "west": ((0.0, lo), (DOOR_DEPTH_M, hi)), "east": ((w - DOOR_DEPTH_M, lo), (w, hi))}[door.wall]
+    w, d, o = float(size[0]), float(size[1]), DOOR_OUT_M
+    box = {"south": ((lo, -o), (hi, DOOR_DEPTH_M)), "north": ((lo, d - DOOR_DEPTH_M), (hi, d + o)),
+           "west": ((-o, lo), (DOOR_DEPTH_M, hi)), "east": ((w - DOOR_DEPTH_M, lo), (w + o, hi))}[door.wall]
     return {"id": f"door-{door.id}", "kind": "door", "min": list(box[0]), "max": list(box[1])}
 
 

@@ -326,3 +326,14 @@ def test_a_low_track_that_rose_and_merged_into_a_standing_one_hands_over_its_ala
               Person(2, (2.8, 2.0), [(0.0, STANDING)])]
     changes = run(engine, stream(people, until=40.0))
     assert states(changes) == ["suspected", "cancelled"], changes
+
+
+def test_the_simulators_sites_mark_each_door_reaching_out_through_it():
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    room = site_for_simulation(Simulation("day-in-the-flat")).rooms[0]
+    door = next(z for z in room.zones if z.kind == "door")  # the hall door, south wall at x = 6.2
+    inside = lambda x, y: door.min[0] <= x <= door.max[0] and door.min[1] <= y <= door.max[1]  # noqa: E731
+    assert inside(6.17, -0.02) and inside(6.2, 0.5)  # where the visitor's track was last seen leaving; the threshold
+    assert not inside(6.2, 1.2) and not inside(4.5, 0.1)
