@@ -17,7 +17,7 @@ def test_layout_has_each_rooms_outline_zones_furniture_and_where_its_cameras_han
     living, bedroom = layout["rooms"]
     assert living["bounds"] == {"min": [0.0, 0.0, 0.0], "max": [5.0, 4.0, 2.6]}
     assert [f["id"] for f in living["furniture"]] == ["sofa", "table"] and bedroom["furniture"] == []
-    assert {z["id"]: z["kind"] for z in living["zones"]} == {"sofa": "rest", "front-door": "risky"}
+    assert {z["id"]: z["kind"] for z in living["zones"]} == {"sofa": "rest", "front-door": "risky", "hall": "door"}
     assert living["floor_height_m"] == 0.45
     for cam in living["cameras"]:
         x, y, z = cam["position"]
