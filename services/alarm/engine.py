@@ -24,6 +24,9 @@ from .windows import TimeWindow
 HEIR_FRESH_S = 1.0
 
 
+DOOR_LEFT_S = 2.0  # a suspected fall whose track is lost in a door zone this soon after it went low: the person left
+
+
 @dataclass
 class TrackWatch:
     """What the engine follows about one live track."""
@@ -258,13 +261,16 @@ class AlarmEngine:
     def _lose(self, rs: RoomState, room: str, t: float, w: TrackWatch) -> list[AlarmChange]:
         """A track died (or went silent): a person lost near the floor keeps (or gets) a fall alarm."""
         rs.watches.pop(w.track_id, None)
+        det = w.detector
+        x, y, _ = det.position
         if w.fall and w.fall in self.alarms:
             alarm = self.alarms[w.fall]
+            if alarm.state == "suspected" and rs.zones.door(x, y) and t - alarm.started <= DOOR_LEFT_S:
+                # a race drops fast as its person passes the doorway and is lost: they left
+                return [self._close(alarm.alarm_id, t, "cancelled", "left through the door")]
             if not self._hand_over(rs, t, w, alarm):
                 alarm.lost_at = t
             return []
-        det = w.detector
-        x, y, _ = det.position
         if w.merged or self._nearby_fall(room, x, y, self.rule.merge_radius_m):
             return []
         if not det.near_floor or w.handled or rs.zones.rest_zone(x, y, t):

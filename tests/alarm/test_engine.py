@@ -134,6 +134,10 @@ def test_a_track_lost_in_a_door_zone_on_its_way_down_left_the_room():
     site = make_site(zones={"living": [door]}, dwell_s=20.0)
     engine = AlarmEngine(site)
     assert run(engine, stream([Person(1, MID, fall(at=5.0, takes=1.0), dies=5.7)], until=70.0)) == []
+    # a race that drops fast in the doorway and is lost at once: the suspected alarm is cancelled
+    engine = AlarmEngine(site)
+    changes = run(engine, stream([Person(1, MID, fall(at=5.0, takes=0.3), dies=5.8)], until=70.0))
+    assert states(changes) == ["suspected", "cancelled"] and changes[-1].reason == "left through the door"
     # but someone who lay low in the doorway before the track was lost did fall there
     engine = AlarmEngine(site)
     changes = run(engine, stream([Person(1, MID, fall(at=5.0, takes=1.0), dies=12.0)], until=70.0))
