@@ -41,6 +41,50 @@ CENTRE_PROBE_MIN_POINTS = 6
 CENTRE_PROBE_MIN_AREA_M2 = 0.025
 TOP_GAP_M = 0.1  # the longest unsupported stretch of the top probe's column that is bridged (the neck)
 CENTRE_PROBE_SPEED = 0.3  # m/s: faster races are walking people, left to the race mean
+# lying probe (see TrackerCore._probe_lying): races whose top is under LYING_PROBE_MAX_TOP_M (on
+# the floor, a bed or a sofa) are probed on a grid of +-LYING_PROBE_HALF_M at these depths under their top
+LYING_PROBE_MAX_TOP_M = 1.0
+LYING_PROBE_HALF_M = 1.3
+LYING_PROBE_DEPTHS = (0.08, 0.16, 0.24, 0.32, 0.4)
+LYING_PROBE_MIN_Z_M = 0.04
+LYING_PROBE_MIN_AREA_M2 = 0.1  # a body's cells per level under this (m^2): a view is cut, leave it out
+LYING_MIN_LENGTH_M = 1.0  # a body this long at least ...
+LYING_MIN_ASPECT = 2.5  # ... and this many times as long as wide
+STATURE_MIN_SAMPLES = 30  # the lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps)
+LYING_DEFAULT_STATURE_M = 1.6  # an adult, until the person's stature is known
+LYING_LENGTH_OF_STATURE = 0.92  # the hull of a body lying down is this fraction of the person's stature long (feet, head)
+LYING_PEAK_BIN_M = 0.1  # bins of the profile along the body
+LYING_RIVAL_ABOVE_M = 0.25  # a race whose top is this much higher is someone else beside the body ...
+LYING_RIVAL_RADIUS_M = 0.3  # ... whose feet and legs take the cells this close to them
+LYING_SAME_BODY_M = 0.25  # two lying races whose torso points are this close have found one body: they merge at once
+LYING_BODY_MARGIN_M = 0.15  # the body's box reaches this far beyond its cells
+
+
+def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: float,
+                min_length: float = 0.0) -> tuple[np.ndarray, np.ndarray] | None:
+    """The torso x-y and the box of a body lying down from the cells ``xy`` (n, 2) of its hull,
+    each weighted by the levels it fills (n,); None when the cells are not a long body.  The
+    torso is placed as on a body at least ``min_length`` long (the person's stature, when
+    known: the cells of one end may be hidden or taken by someone beside them)."""
+    m = (w[:, None] * xy).sum(axis=0) / w.sum()
+    d = xy - m
+    cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(axis=0) / w.sum()
+    axis = np.linalg.eigh(cov)[1][:, 1]  # eigenvalues ascending: the long axis is the last
+    a, b = d @ axis, d @ np.array([-axis[1], axis[0]])
+    lo, hi = np.percentile(a, [1, 99])
+    length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
+    if length < LYING_MIN_LENGTH_M or length < LYING_MIN_ASPECT * width:
+        return None
+    edges = np.arange(lo, hi + LYING_PEAK_BIN_M, LYING_PEAK_BIN_M)
+    profile = np.convolve(np.histogram(a, edges, weights=w)[0], [1.0, 2.0, 1.0], mode="same")
+    peak = 0.5 * (edges[:-1] + edges[1:])[profile.argmax()]
+    sign = 1.0 if hi - peak < peak - lo else -1.0  # +1: the head is at the hi end
+    # from the head end, and from the feet, as on a body of the person's length: the mean of the two
+    # halves the error when the cells of one end are missing (hidden, or not different from the floor)
+    middle = 0.5 * (lo + hi)
+    torso = m + (middle + sign * (0.5 - torso_fraction) * max(length, min_length)) * axis
+    margin = step / 2 + LYING_BODY_MARGIN_M
+    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin])
 
 
 @dataclass
@@ -202,6 +246,9 @@ class TrackerCore:
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
         centres = self._probe_centres(heights) if self.p.centre_probe else np.full((len(races), 2), np.nan)
+        bodies = self._probe_lying(heights) if self.p.centre_probe else {}
+        for r, (torso, _) in bodies.items():
+            centres[r] = torso
         found = ~np.isnan(centres).any(axis=1)
         if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
@@ -212,7 +259,9 @@ class TrackerCore:
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
             if speed[r] >= CENTRE_PROBE_SPEED and info.top >= self.p.lying_top_m:  # walking: upright, the top is their stature
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
+                info.stature_samples += 1
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
+            info.body = bodies[r][1] if r in bodies else None
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
@@ -242,28 +291,11 @@ class TrackerCore:
         pts = np.empty((len(probe), L, G, 3))
         pts[..., :2] = races.position[probe, None, None, :2] + grid[None, None]
         pts[..., 2] = (np.asarray(CENTRE_PROBE_LEVELS)[None, :] * tops[probe, None])[:, :, None]
-        flat = pts.reshape(-1, 3)
-        s = self.fitness.evaluate(flat)
         P = len(probe)
-        # saturated in every camera that sees the point (row 0) and with each camera left out (rows 1..C)
-        mov = np.where(s.seen, s.p_mov, 0.0)
-        total, views = mov.sum(axis=0), s.seen.sum(axis=0)
-        totals = np.concatenate([total[None], total[None] - mov])  # (1 + C, N)
-        counts = np.concatenate([views[None], views[None] - s.seen])
-        ok = ((totals >= CENTRE_PROBE_SATURATION * counts) & (counts >= 2)).reshape(-1, P, L * G)
+        rivals = np.ones((P, R), bool)  # a grid point nearer another race belongs to that one
+        rivals[np.arange(P), probe] = False
+        ok, n, use = self._saturated(pts.reshape(P, L * G, 3), probe, rivals, L * CENTRE_PROBE_MIN_AREA_M2 / CENTRE_PROBE_STEP_M ** 2)
         xy = pts[..., :2].reshape(P, L * G, 2)
-        if R > 1:  # a grid point nearer another race belongs to that one
-            d = ((xy[:, :, None, :] - races.position[None, None, :, :2]) ** 2).sum(axis=-1)  # (P, L*G, R)
-            ok &= (d.argmin(axis=2) == probe[:, None])[None]
-        n = ok.sum(axis=2)  # (1 + C, P)
-        # furniture (or someone else) hiding part of the person in one view cuts the region to the
-        # side that view still sees, smaller than anyone's chest: leave out the view whose omission
-        # leaves the largest region (with four cameras or more, as the races leave out their worst)
-        use = np.zeros(P, int)
-        if self.fitness.drop_worst and self.fitness.active.sum() >= 4:
-            cut = n[0] < L * CENTRE_PROBE_MIN_AREA_M2 / CENTRE_PROBE_STEP_M ** 2
-            use = np.where(cut, 1 + n[1:].argmax(axis=0), 0)
-        ok, n = ok[use, np.arange(P)], n[use, np.arange(P)]
         # the views left may not close the region (two of them look along one direction): when it
         # reaches the grid's edge its centre is the grid's, not the person's; the race mean stays
         edge = np.tile((np.abs(grid) > CENTRE_PROBE_HALF_M - CENTRE_PROBE_STEP_M / 2).any(axis=1), L)
@@ -272,16 +304,119 @@ class TrackerCore:
         out[probe] = np.where(((n >= CENTRE_PROBE_MIN_POINTS) & ~open_)[:, None], centre, np.nan)
         return out
 
-    def _person_boxes(self) -> list[list[tuple[int, int, int, int] | None]]:
-        """Per camera and race, the box in the real (distorted) image of a column of
-        ``claim_radius_m`` round the race from the floor to its top: where the person is."""
+    def _saturated(self, pts: np.ndarray, probe: np.ndarray, rivals: np.ndarray, min_points: float,
+                   rival_radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Which probe points ``pts`` (P, N, 3) of the races ``probe`` (P,) lie inside their person's
+        visual hull: the motion fitness saturates in every camera that sees the point (two at least).
+
+        A point nearer one of the race's ``rivals`` (P, R) than to the race (or, with
+        ``rival_radius``, within that distance of a rival) is not its person's.
+        Furniture (or someone else) hiding part of the person in one view cuts the region to the
+        side that view still sees: when it holds fewer than ``min_points``, the view whose
+        omission leaves the largest region is left out (with four cameras or more, as the races
+        leave out their worst).  Returns ok (P, N), its count (P,) and the view left out (P,):
+        0 none, c + 1 camera c.
+        """
+        P, N = pts.shape[:2]
+        s = self.fitness.evaluate(pts.reshape(-1, 3))
+        # saturated in every camera that sees the point (row 0) and with each camera left out (rows 1..C)
+        mov = np.where(s.seen, s.p_mov, 0.0)
+        total, views = mov.sum(axis=0), s.seen.sum(axis=0)
+        totals = np.concatenate([total[None], total[None] - mov])  # (1 + C, N)
+        counts = np.concatenate([views[None], views[None] - s.seen])
+        ok = ((totals >= CENTRE_PROBE_SATURATION * counts) & (counts >= 2)).reshape(-1, P, N)
+        if rivals.any():
+            pos = self.races.position[:, :2]
+            d = ((pts[:, :, None, :2] - pos[None, None]) ** 2).sum(axis=-1)  # (P, N, R)
+            nearest = np.where(rivals[:, None, :], d, np.inf).min(axis=2)
+            if rival_radius is None:
+                ok &= (((pts[..., :2] - pos[probe, None]) ** 2).sum(axis=-1) <= nearest)[None]
+            else:
+                ok &= (nearest > rival_radius ** 2)[None]
+        n = ok.sum(axis=2)  # (1 + C, P)
+        use = np.zeros(P, int)
+        if self.fitness.drop_worst and self.fitness.active.sum() >= 4:
+            use = np.where(n[0] < min_points, 1 + n[1:].argmax(axis=0), 0)
+        return ok[use, np.arange(P)], n[use, np.arange(P)], use
+
+    def _probe_lying(self, tops: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """{race index: (torso x-y, body box x0, y0, x1, y1)} of each slow, low race whose person lies down.
+
+        The hull of someone lying (on the floor, a bed, a sofa) is a long body in the top
+        30 cm of its height; the race's mean sits anywhere along it (the middle of the hull, or
+        the legs of a second race).  A 2.6 m grid round the race at three depths under its top
+        gives the body's cells; its long axis is the principal axis of those cells, weighted by
+        the levels each fills.  The bulk of a body (chest, shoulders, hips) is nearer the head
+        than the feet: the head end is the end nearer the peak of the profile along the axis,
+        and the torso centre sits ``lying_torso_fraction`` of the length from it.  Upright and
+        sitting people (a short hull in their top 30 cm) are left to the centre probe.
+        """
+        races, p = self.races, self.p
+        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
+        probe = np.flatnonzero((tops < LYING_PROBE_MAX_TOP_M) & (speed < CENTRE_PROBE_SPEED))
+        if not len(probe) or self.fitness.active.sum() < 2:
+            return {}
+        step = CENTRE_PROBE_STEP_M
+        g = np.arange(-LYING_PROBE_HALF_M, LYING_PROBE_HALF_M + 1e-9, step)
+        gx, gy = np.meshgrid(g, g)
+        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        edge = (np.abs(grid) > LYING_PROBE_HALF_M - step / 2).any(axis=1)
+        depths = np.asarray(LYING_PROBE_DEPTHS)
+        G, L = len(grid), len(depths)
+        # someone upright or crouching beside the body is not part of it (a second race on the body has its top)
+        rivals = tops[None, :] >= tops[probe, None] + LYING_RIVAL_ABOVE_M  # (P, R)
+        centre = races.position[probe, :2].copy()
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        todo = np.arange(len(probe))
+        for _ in range(2):  # a body reaching the grid's edge: once more, round its cells
+            P = len(todo)
+            pts = np.empty((P, L, G, 3))
+            pts[..., :2] = centre[todo, None, None] + grid[None, None]
+            pts[..., 2] = np.maximum(tops[probe[todo], None] - depths[None], LYING_PROBE_MIN_Z_M)[:, :, None]
+            ok, _, _ = self._saturated(pts.reshape(P, L * G, 3), probe[todo], rivals[todo], L * LYING_PROBE_MIN_AREA_M2 / step ** 2,
+                                       LYING_RIVAL_RADIUS_M)
+            vol = ok.reshape(P, L, G).sum(axis=1)  # (P, G) levels filled per cell
+            again = []
+            for k, j in enumerate(todo):
+                cells = vol[k] > 0
+                if cells.sum() < LYING_MIN_LENGTH_M * 2 * CENTRE_PROBE_MIN_AREA_M2 / step ** 2:
+                    continue
+                w, xy = vol[k, cells].astype(float), centre[j] + grid[cells]
+                if (cells & edge).any():
+                    centre[j] = (w[:, None] * xy).sum(axis=0) / w.sum()
+                    again.append(j)
+                    continue
+                info = races.info[probe[j]]  # a stature from a few frames may be that of a partial hull
+                stature = info.stature if info.stature_samples >= STATURE_MIN_SAMPLES else LYING_DEFAULT_STATURE_M
+                body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature)
+                if body is not None:
+                    out[int(probe[j])] = body
+            todo = np.asarray(again, int)
+            if not len(todo):
+                break
+        return out
+
+    def _columns(self, idx: np.ndarray) -> np.ndarray:
+        """(n, 8, 3) corners of the column each race ``idx`` holds its person in: ``claim_radius_m``
+        round the race (someone lying down: their body's box), from the floor to 10 cm over their top."""
         races, rad = self.races, self.p.claim_radius_m
-        R = len(races)
-        tops = np.array([(r.top or self.hi[2]) + 0.1 for r in races.info])
-        d = np.array([[dx, dy] for dx in (-rad, rad) for dy in (-rad, rad)])  # (4, 2)
-        corners = np.empty((R, 8, 3))
-        corners[:, :, :2] = np.repeat(races.position[:, None, :2] + d[None], 2, axis=1)
+        idx = np.asarray(idx, int)
+        lo, hi = races.position[idx, :2] - rad, races.position[idx, :2] + rad
+        for k, i in enumerate(idx):
+            body = races.info[i].body
+            if body is not None:
+                lo[k], hi[k] = body[:2], body[2:]
+        tops = np.array([(races.info[i].top or self.hi[2]) + 0.1 for i in idx])
+        corners = np.empty((len(idx), 8, 3))
+        corners[:, :, 0] = np.repeat(np.stack([lo[:, 0], hi[:, 0]], axis=1), 4, axis=1)
+        corners[:, :, 1] = np.tile(np.repeat(np.stack([lo[:, 1], hi[:, 1]], axis=1), 2, axis=1), (1, 2))
         corners[:, :, 2] = np.tile([0.0, 1.0], 4)[None] * tops[:, None]
+        return corners
+
+    def _person_boxes(self) -> list[list[tuple[int, int, int, int] | None]]:
+        """Per camera and race, the box in the real (distorted) image of its column (``_columns``): where the person is."""
+        R = len(self.races)
+        corners = self._columns(np.arange(R))
         out = []
         for c in range(len(self.rig.ids)):
             w, h = self.rig.size[c]
@@ -384,16 +519,25 @@ class TrackerCore:
         d = np.linalg.norm(pos[:, None, :2] - pos[None, :, :2], axis=2)
         ids = [r.id for r in races.info]
         # a body lying on the floor is up to 2 m long: two low races that close are one person
-        low = np.array([r.top is not None and r.top < p.lying_top_m for r in races.info])
+        low = np.array([r.lying or (r.top is not None and r.top < p.lying_top_m) for r in races.info])
         radius = np.where(low[:, None] & low[None, :], p.lying_merge_radius_m, p.merge_radius_m)
         close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < radius, 1)))}
         self._close_since = {k: self._close_since.get(k, t) for k in close}
+        # two races whose lying probes found the same body (torso points together) are one person now
+        same: set[tuple[int, int]] = set()  # ... and the older one, who has been followed longer, stays
+        lying = [i for i, r in enumerate(races.info) if r.lying and r.centre is not None]
+        if len(lying) > 1:
+            c = np.array([races.info[i].centre for i in lying])
+            dc = np.linalg.norm(c[:, None] - c[None], axis=2)
+            for a, b in zip(*np.nonzero(np.triu(dc < LYING_SAME_BODY_M, 1))):
+                self._close_since[(ids[lying[a]], ids[lying[b]])] = -np.inf
+                same.add((ids[lying[a]], ids[lying[b]]))
         quality = {r.id: r.quality for r in races.info}
         # the race that has followed the person better (smoothed best fitness) stays; on a tie the older one
         into: dict[int, int] = {}  # dropped race -> the one it merges into
         for (a, b), since in self._close_since.items():
             if t - since >= p.merge_after_s:
-                gone, stays = (a, b) if (quality[a], -a) < (quality[b], -b) else (b, a)
+                gone, stays = (max(a, b), min(a, b)) if (a, b) in same else (a, b) if (quality[a], -a) < (quality[b], -b) else (b, a)
                 into.setdefault(gone, stays)
         if not into:
             return []
@@ -422,13 +566,8 @@ class TrackerCore:
         conf = [i for i, r in enumerate(races.info) if r.confirmed]
         if not conf:
             return None
-        rad = self.p.claim_radius_m
-        corners = []
-        for i in conf:
-            x, y = races.position[i, :2]
-            top = (races.info[i].top or self.hi[2]) + 0.1
-            corners += [[x + dx, y + dy, z] for dx in (-rad, rad) for dy in (-rad, rad) for z in (0.0, top)]
-        hom = np.column_stack([np.asarray(corners), np.ones(len(corners))]).T
+        corners = self._columns(np.asarray(conf)).reshape(-1, 3)
+        hom = np.column_stack([corners, np.ones(len(corners))]).T
         q = self.rig.P @ hom  # (C, 3, 8 R')
         z = np.maximum(q[:, 2], 1e-3)
         uv = np.stack([q[:, 0] / z, q[:, 1] / z], axis=-1).reshape(len(self.rig.ids), len(conf), 8, 2)
@@ -478,6 +617,10 @@ class TrackerCore:
         if len(races):
             d = explorers[cand, None, :2] - races.positions()[None, :, :2]
             cand = cand[(d * d).sum(axis=2).min(axis=1) > p.cover_radius_m ** 2]
+            bodies = [r.body for r in races.info if r.body is not None]
+            if bodies and len(cand):  # a body lying down is longer than the cover radius: all of it is covered
+                b, e = np.asarray(bodies), explorers[cand, None, :2]
+                cand = cand[~((e >= b[None, :, :2]) & (e <= b[None, :, 2:])).all(axis=2).any(axis=1)]
             if not len(cand):
                 return []
         best = cand[np.argmax(fit[cand])]
@@ -494,6 +637,8 @@ class TrackerCore:
         """Height of the published point (see TrackerParams.position_model)."""
         if self.p.position_model == "mean" or r.top is None:
             return z_mean
+        if r.lying:
+            return max(r.top - self.p.lying_torso_depth_m, LYING_PROBE_MIN_Z_M)
         depth = self.p.head_to_torso_m if r.stature is None else self.p.torso_depth_fraction * r.stature
         return max(r.top - depth, self.p.torso_fraction * r.top)
 

@@ -31,7 +31,13 @@ class RaceInfo:
     anchor: np.ndarray | None = None  # where the race became still (no motion support), x-y
     person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> image box of the person
     stature: float | None = None  # the person's height, learned from the top while they walk (m)
+    stature_samples: int = 0  # ... over this many frames
     centre: np.ndarray | None = None  # x-y of the middle of the person's hull (centre probe), None: not probed
+    body: np.ndarray | None = None  # a person lying down: x0, y0, x1, y1 of their body on the floor (lying probe), else None
+
+    @property
+    def lying(self) -> bool:
+        return self.body is not None
 
 
 class Races:

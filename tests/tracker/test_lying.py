@@ -1,0 +1,84 @@
+"""People lying down (on the floor after a fall, on a bed): where their point is and how many
+tracks they have.  The race's mean sits anywhere along a lying body (the middle of its hull,
+or the legs of a second race born on it); the lying probe finds the body and its torso."""
+import numpy as np
+import pytest
+
+from helpers.simrun import run_scenario
+from services.tracker.core import _lying_body
+
+
+def _lying_frames(run, postures, after_s):
+    return [(t, tracks, truth[0]) for t, tracks, truth in run.steps
+            if t >= after_s and truth and truth[0]["posture"] in postures]
+
+
+def test_someone_lying_on_the_floor_is_one_track_at_their_torso():
+    """fall-forward, seed 1: a race on the legs used to survive each merge while a new one was
+    born at the torso every 1.2 s (63 identity switches, p95 57 cm); seed 0's point sat 14 cm
+    from the torso.  Anna is on the floor from about 7 s."""
+    run = run_scenario("fall-forward", 16, seed=1)
+    lying = _lying_frames(run, ("on_floor",), 8.0)
+    assert len(lying) > 100
+    one = [(tracks[0], truth) for t, tracks, truth in lying if len(tracks) == 1]
+    assert len(one) >= 0.95 * len(lying), f"{len(lying) - len(one)} of {len(lying)} frames without exactly one track"
+    xy = [np.hypot(tr["x"] - p["torso"][0], tr["y"] - p["torso"][1]) for tr, p in one]
+    dz = [tr["z"] - p["torso"][2] for tr, p in one]
+    assert np.median(xy) < 0.06 and np.percentile(xy, 95) < 0.12, np.round(np.percentile(xy, [50, 95]), 3)
+    assert np.percentile(np.abs(dz), 95) < 0.08, np.round(np.percentile(dz, [5, 50, 95]), 3)
+    assert run.summary["identity_switches"]["anna"] == 0, run.evaluator.score.switch_log
+
+
+def test_someone_lying_on_a_bed_is_at_their_torso_above_the_floor_threshold():
+    """lie-bed: on the mattress (0.5 m) her torso is at 0.6 m; the upright model put her point at
+    half the hull's top, 0.42 m: under the fall rule's floor threshold (0.45 m), 14 cm off."""
+    run = run_scenario("lie-bed", 14)
+    lying = _lying_frames(run, ("lying",), 6.0)
+    assert len(lying) > 80
+    one = [(tracks[0], truth) for t, tracks, truth in lying if len(tracks) == 1]
+    assert len(one) >= 0.95 * len(lying)
+    err = [np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], p["torso"])) for tr, p in one]
+    assert np.median(err) < 0.06 and np.percentile(err, 95) < 0.12, np.round(np.percentile(err, [50, 95]), 3)
+    assert min(tr["z"] for tr, _ in one) > 0.5
+
+
+def _body_cells(angle_deg: float, head_cut_m: float = 0.0, step: float = 0.05):
+    """Cells of a body lying along ``angle_deg``, torso centre at (2, 1): feet 1.05 m behind it,
+    the top of the head 0.5 m ahead (less ``head_cut_m``); legs 0.2 m wide filling one level,
+    chest and shoulders 0.35 m wide filling three, the head 0.2 m wide filling two."""
+    a, b = np.meshgrid(np.arange(-1.05, 0.5 - head_cut_m + 1e-9, step), np.arange(-0.2, 0.2001, step))
+    a, b = a.ravel(), b.ravel()
+    half = np.where(a < -0.3, 0.1, np.where(a < 0.3, 0.175, 0.1))
+    keep = np.abs(b) <= half + 1e-9
+    a, b = a[keep], b[keep]
+    w = np.where(a < -0.3, 1.0, np.where(a < 0.3, 3.0, 2.0))
+    th = np.radians(angle_deg)
+    axis, across = np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])
+    return np.array([2.0, 1.0]) + a[:, None] * axis + b[:, None] * across, w
+
+
+@pytest.mark.parametrize("angle", [0.0, 37.0, 90.0, 200.0])
+def test_the_torso_of_a_lying_body_is_found_from_its_cells_whatever_its_direction(angle):
+    xy, w = _body_cells(angle)
+    torso, box = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.6)
+    assert np.linalg.norm(torso - [2.0, 1.0]) < 0.06, torso
+    assert (box[:2] < xy.min(axis=0)).all() and (box[2:] > xy.max(axis=0)).all()
+
+
+def test_a_missing_head_costs_half_of_what_is_missing_when_the_stature_is_known():
+    """The face of someone on their back can match the floor's colour: the head's cells go.
+    From the head end alone the torso would move the whole cut toward the feet."""
+    xy, w = _body_cells(0.0, head_cut_m=0.3)
+    torso, _ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.68)
+    assert abs(torso[0] - 2.0) < 0.3 / 2 + 0.03 and abs(torso[1] - 1.0) < 0.02, torso
+
+
+def test_cells_that_are_not_a_long_body_are_no_lying_person():
+    g = np.arange(-0.3, 0.3001, 0.05)
+    gx, gy = np.meshgrid(g, g)
+    crouching = np.column_stack([gx.ravel(), gy.ravel()]) + [2.0, 1.0]  # 0.65 m square
+    assert _lying_body(crouching, np.ones(len(crouching)), 0.05, 0.3, 1.5) is None
+    g = np.arange(-0.6, 0.6001, 0.05)
+    gx, gy = np.meshgrid(g, np.arange(-0.3, 0.3001, 0.05))
+    wide = np.column_stack([gx.ravel(), gy.ravel()])  # 1.25 x 0.65 m: two people side by side, not a body
+    assert _lying_body(wide, np.ones(len(wide)), 0.05, 0.3, 1.5) is None
