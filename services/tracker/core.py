@@ -47,12 +47,18 @@ LYING_PROBE_MAX_TOP_M = 1.0
 LYING_PROBE_HALF_M = 1.3
 LYING_PROBE_DEPTHS = (0.08, 0.16, 0.24, 0.32, 0.4)
 LYING_PROBE_MIN_Z_M = 0.04
+LYING_PROBE_SPEED = 1.0  # m/s: races faster than this are falling (or getting up), left to the race mean
 LYING_PROBE_MIN_AREA_M2 = 0.1  # a body's cells per level under this (m^2): a view is cut, leave it out
 LYING_MIN_LENGTH_M = 1.0  # a body this long at least ...
 LYING_MIN_ASPECT = 2.5  # ... and this many times as long as wide
 STATURE_MIN_SAMPLES = 30  # the lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps)
 LYING_DEFAULT_STATURE_M = 1.6  # an adult, until the person's stature is known
 LYING_LENGTH_OF_STATURE = 0.92  # the hull of a body lying down is this fraction of the person's stature long (feet, head)
+LYING_STOOD_FRACTION = 0.85  # a race whose top is this fraction of the stature is standing (a fall has not begun)
+LYING_HEAD_KEEP_M = 0.4  # the head end stays where it was when an end of the body is this close to it
+LYING_FEET_MARGIN_M = 0.5  # the feet are at the end nearer where the person stood, when nearer by this much ...
+LYING_TOPPLE_S = 2.5  # ... if the body is found this soon after they stood (a fall; lying down on a bed takes longer)
+LYING_FEET_NEAR_M = 0.6  # ... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere)
 LYING_PEAK_BIN_M = 0.1  # bins of the profile along the body
 LYING_RIVAL_ABOVE_M = 0.25  # a race whose top is this much higher is someone else beside the body ...
 LYING_RIVAL_RADIUS_M = 0.3  # ... whose feet and legs take the cells this close to them
@@ -60,12 +66,20 @@ LYING_SAME_BODY_M = 0.25  # two lying races whose torso points are this close ha
 LYING_BODY_MARGIN_M = 0.15  # the body's box reaches this far beyond its cells
 
 
-def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: float,
-                min_length: float = 0.0) -> tuple[np.ndarray, np.ndarray] | None:
-    """The torso x-y and the box of a body lying down from the cells ``xy`` (n, 2) of its hull,
-    each weighted by the levels it fills (n,); None when the cells are not a long body.  The
-    torso is placed as on a body at least ``min_length`` long (the person's stature, when
-    known: the cells of one end may be hidden or taken by someone beside them)."""
+def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: float, min_length: float = 0.0,
+                head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
+    is not kept from frame to frame) of a body lying down from the cells ``xy``
+    (n, 2) of its hull, each weighted by the levels it fills (n,); None when the cells are not a
+    long body.  The torso is placed as on a body at least ``min_length`` long (the person's
+    stature, when known: the cells of one end may be hidden or taken by someone beside them).
+
+    Which end is the head: the end within ``LYING_HEAD_KEEP_M`` of ``head_near`` (where it was
+    last frame: the body has not moved); else the end further from ``feet_near`` (where the
+    person last stood: a fall topples about the feet) when the other is within
+    ``LYING_FEET_NEAR_M`` of it and the two differ by ``LYING_FEET_MARGIN_M``; else the end nearer the peak of the profile along the body (its
+    bulk, chest and hips, is nearer the head than the feet; a hull from two views is too coarse
+    for that, hence the other two first)."""
     m = (w[:, None] * xy).sum(axis=0) / w.sum()
     d = xy - m
     cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(axis=0) / w.sum()
@@ -75,16 +89,28 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
     if length < LYING_MIN_LENGTH_M or length < LYING_MIN_ASPECT * width:
         return None
-    edges = np.arange(lo, hi + LYING_PEAK_BIN_M, LYING_PEAK_BIN_M)
-    profile = np.convolve(np.histogram(a, edges, weights=w)[0], [1.0, 2.0, 1.0], mode="same")
-    peak = 0.5 * (edges[:-1] + edges[1:])[profile.argmax()]
-    sign = 1.0 if hi - peak < peak - lo else -1.0  # +1: the head is at the hi end
+    ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
+    sign = 0.0  # +1: the head is at the hi end
+    if head_near is not None:
+        d = np.linalg.norm(ends - head_near, axis=1)
+        if d.min() < LYING_HEAD_KEEP_M:
+            sign = 1.0 if d[1] < d[0] else -1.0
+    if not sign and feet_near is not None:
+        d = np.linalg.norm(ends - feet_near, axis=1)
+        if abs(d[0] - d[1]) > LYING_FEET_MARGIN_M and d.min() < LYING_FEET_NEAR_M:
+            sign = 1.0 if d[0] < d[1] else -1.0
+    known = bool(sign)
+    if not sign:
+        edges = np.arange(lo, hi + LYING_PEAK_BIN_M, LYING_PEAK_BIN_M)
+        profile = np.convolve(np.histogram(a, edges, weights=w)[0], [1.0, 2.0, 1.0], mode="same")
+        peak = 0.5 * (edges[:-1] + edges[1:])[profile.argmax()]
+        sign = 1.0 if hi - peak < peak - lo else -1.0
     # from the head end, and from the feet, as on a body of the person's length: the mean of the two
     # halves the error when the cells of one end are missing (hidden, or not different from the floor)
     middle = 0.5 * (lo + hi)
     torso = m + (middle + sign * (0.5 - torso_fraction) * max(length, min_length)) * axis
     margin = step / 2 + LYING_BODY_MARGIN_M
-    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin])
+    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), (ends[1 if sign > 0 else 0] if known else None)
 
 
 @dataclass
@@ -246,9 +272,9 @@ class TrackerCore:
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
         centres = self._probe_centres(heights) if self.p.centre_probe else np.full((len(races), 2), np.nan)
-        bodies = self._probe_lying(heights) if self.p.centre_probe else {}
-        for r, (torso, _) in bodies.items():
-            centres[r] = torso
+        bodies = self._probe_lying(t, heights) if self.p.centre_probe else {}
+        for r, body in bodies.items():
+            centres[r] = body[0]
         found = ~np.isnan(centres).any(axis=1)
         if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
@@ -262,6 +288,13 @@ class TrackerCore:
                 info.stature_samples += 1
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.body = bodies[r][1] if r in bodies else None
+            if r in bodies:  # kept while the body is missed for a frame
+                info.head = bodies[r][2]
+            if info.top >= LYING_STOOD_FRACTION * (info.stature or LYING_DEFAULT_STATURE_M) and speed[r] < CENTRE_PROBE_SPEED:
+                # standing (not walking, not toppling): where the feet will be if they fall
+                info.stood = (races.position[r, :2] if info.centre is None else info.centre).copy()
+                info.stood_t = t
+                info.head = None
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
@@ -305,7 +338,7 @@ class TrackerCore:
         return out
 
     def _saturated(self, pts: np.ndarray, probe: np.ndarray, rivals: np.ndarray, min_points: float,
-                   rival_radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   rival_radius: float | None = None, two_hidden: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Which probe points ``pts`` (P, N, 3) of the races ``probe`` (P,) lie inside their person's
         visual hull: the motion fitness saturates in every camera that sees the point (two at least).
 
@@ -314,8 +347,10 @@ class TrackerCore:
         Furniture (or someone else) hiding part of the person in one view cuts the region to the
         side that view still sees: when it holds fewer than ``min_points``, the view whose
         omission leaves the largest region is left out (with four cameras or more, as the races
-        leave out their worst).  Returns ok (P, N), its count (P,) and the view left out (P,):
-        0 none, c + 1 camera c.
+        leave out their worst); with ``two_hidden``, when that is still too small, the pair of
+        views whose omission leaves the largest region (a body on the floor behind a sofa is
+        hidden from the two cameras on the sofa's side).  Returns ok (P, N), its count (P,) and
+        the views left out (P,): 0 none, c + 1 camera c, over C a pair.
         """
         P, N = pts.shape[:2]
         s = self.fitness.evaluate(pts.reshape(-1, 3))
@@ -324,6 +359,11 @@ class TrackerCore:
         total, views = mov.sum(axis=0), s.seen.sum(axis=0)
         totals = np.concatenate([total[None], total[None] - mov])  # (1 + C, N)
         counts = np.concatenate([views[None], views[None] - s.seen])
+        C = len(mov)
+        pairs = np.array([(a, b) for a in range(C) for b in range(a + 1, C)] if two_hidden and C >= 4 else np.zeros((0, 2)), int)
+        if len(pairs):  # ... and with each pair left out (rows 1 + C ...)
+            totals = np.concatenate([totals, total[None] - mov[pairs[:, 0]] - mov[pairs[:, 1]]])
+            counts = np.concatenate([counts, views[None] - s.seen[pairs[:, 0]] - s.seen[pairs[:, 1]]])
         ok = ((totals >= CENTRE_PROBE_SATURATION * counts) & (counts >= 2)).reshape(-1, P, N)
         if rivals.any():
             pos = self.races.position[:, :2]
@@ -336,11 +376,15 @@ class TrackerCore:
         n = ok.sum(axis=2)  # (1 + C, P)
         use = np.zeros(P, int)
         if self.fitness.drop_worst and self.fitness.active.sum() >= 4:
-            use = np.where(n[0] < min_points, 1 + n[1:].argmax(axis=0), 0)
+            one = 1 + n[1:1 + C].argmax(axis=0)
+            use = np.where(n[0] < min_points, one, 0)
+            if len(pairs) and self.fitness.active.sum() >= 4:
+                two = 1 + C + n[1 + C:].argmax(axis=0)
+                use = np.where((use > 0) & (n[one, np.arange(P)] < min_points), two, use)
         return ok[use, np.arange(P)], n[use, np.arange(P)], use
 
-    def _probe_lying(self, tops: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-        """{race index: (torso x-y, body box x0, y0, x1, y1)} of each slow, low race whose person lies down.
+    def _probe_lying(self, t: float, tops: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+        """{race index: (torso x-y, body box x0, y0, x1, y1, head x-y)} of each low race whose person lies down.
 
         The hull of someone lying (on the floor, a bed, a sofa) is a long body in the top
         30 cm of its height; the race's mean sits anywhere along it (the middle of the hull, or
@@ -352,8 +396,9 @@ class TrackerCore:
         sitting people (a short hull in their top 30 cm) are left to the centre probe.
         """
         races, p = self.races, self.p
+        # not only slow ones: a race drifts along a lying body; but not while falling (the hull is not yet a body)
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
-        probe = np.flatnonzero((tops < LYING_PROBE_MAX_TOP_M) & (speed < CENTRE_PROBE_SPEED))
+        probe = np.flatnonzero((tops < LYING_PROBE_MAX_TOP_M) & (speed < LYING_PROBE_SPEED))
         if not len(probe) or self.fitness.active.sum() < 2:
             return {}
         step = CENTRE_PROBE_STEP_M
@@ -366,7 +411,7 @@ class TrackerCore:
         # someone upright or crouching beside the body is not part of it (a second race on the body has its top)
         rivals = tops[None, :] >= tops[probe, None] + LYING_RIVAL_ABOVE_M  # (P, R)
         centre = races.position[probe, :2].copy()
-        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        out: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         todo = np.arange(len(probe))
         for _ in range(2):  # a body reaching the grid's edge: once more, round its cells
             P = len(todo)
@@ -374,7 +419,7 @@ class TrackerCore:
             pts[..., :2] = centre[todo, None, None] + grid[None, None]
             pts[..., 2] = np.maximum(tops[probe[todo], None] - depths[None], LYING_PROBE_MIN_Z_M)[:, :, None]
             ok, _, _ = self._saturated(pts.reshape(P, L * G, 3), probe[todo], rivals[todo], L * LYING_PROBE_MIN_AREA_M2 / step ** 2,
-                                       LYING_RIVAL_RADIUS_M)
+                                       LYING_RIVAL_RADIUS_M, two_hidden=True)
             vol = ok.reshape(P, L, G).sum(axis=1)  # (P, G) levels filled per cell
             again = []
             for k, j in enumerate(todo):
@@ -388,7 +433,9 @@ class TrackerCore:
                     continue
                 info = races.info[probe[j]]  # a stature from a few frames may be that of a partial hull
                 stature = info.stature if info.stature_samples >= STATURE_MIN_SAMPLES else LYING_DEFAULT_STATURE_M
-                body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature)
+                # where they stood tells the feet after a fall (down within seconds), not after lying down on a bed
+                stood = info.stood if info.stood is not None and t - info.stood_t <= LYING_TOPPLE_S else None
+                body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature, info.head, stood)
                 if body is not None:
                     out[int(probe[j])] = body
             todo = np.asarray(again, int)
@@ -548,6 +595,12 @@ class TrackerCore:
                 into[gone] = into[into[gone]]
         keep = np.array([r.id not in into for r in races.info])
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
+        by_id = {r.id: r for r in races.info}
+        for g, st in into.items():  # what told the head end of a lying body goes on with it
+            if by_id[st].head is None and by_id[g].head is not None:
+                by_id[st].head = by_id[g].head
+            if by_id[st].stood is None and by_id[g].stood is not None:
+                by_id[st].stood, by_id[st].stood_t = by_id[g].stood, by_id[g].stood_t
         gone = races.remove(keep)
         self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & set(into))}
         out = []

@@ -34,6 +34,9 @@ class RaceInfo:
     stature_samples: int = 0  # ... over this many frames
     centre: np.ndarray | None = None  # x-y of the middle of the person's hull (centre probe), None: not probed
     body: np.ndarray | None = None  # a person lying down: x0, y0, x1, y1 of their body on the floor (lying probe), else None
+    head: np.ndarray | None = None  # ... and the x-y of its head end
+    stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
+    stood_t: float = -np.inf  # ... and when
 
     @property
     def lying(self) -> bool:

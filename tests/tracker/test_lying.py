@@ -60,7 +60,7 @@ def _body_cells(angle_deg: float, head_cut_m: float = 0.0, step: float = 0.05):
 @pytest.mark.parametrize("angle", [0.0, 37.0, 90.0, 200.0])
 def test_the_torso_of_a_lying_body_is_found_from_its_cells_whatever_its_direction(angle):
     xy, w = _body_cells(angle)
-    torso, box = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.6)
+    torso, box, _ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.6)
     assert np.linalg.norm(torso - [2.0, 1.0]) < 0.06, torso
     assert (box[:2] < xy.min(axis=0)).all() and (box[2:] > xy.max(axis=0)).all()
 
@@ -69,7 +69,7 @@ def test_a_missing_head_costs_half_of_what_is_missing_when_the_stature_is_known(
     """The face of someone on their back can match the floor's colour: the head's cells go.
     From the head end alone the torso would move the whole cut toward the feet."""
     xy, w = _body_cells(0.0, head_cut_m=0.3)
-    torso, _ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.68)
+    torso, _, _ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.68)
     assert abs(torso[0] - 2.0) < 0.3 / 2 + 0.03 and abs(torso[1] - 1.0) < 0.02, torso
 
 
@@ -82,3 +82,36 @@ def test_cells_that_are_not_a_long_body_are_no_lying_person():
     gx, gy = np.meshgrid(g, np.arange(-0.3, 0.3001, 0.05))
     wide = np.column_stack([gx.ravel(), gy.ravel()])  # 1.25 x 0.65 m: two people side by side, not a body
     assert _lying_body(wide, np.ones(len(wide)), 0.05, 0.3, 1.5) is None
+
+
+def test_where_the_person_stood_and_where_the_head_was_tell_the_head_end():
+    """From two views (the others hidden by a sofa) the profile along the body is too coarse to
+    tell the head: where the person stood before the fall is at their feet, and once found the
+    head end stays where it was."""
+    xy, _ = _body_cells(0.0)
+    flat = np.ones(len(xy))  # no profile to go by: every cell fills one level
+    feet, head = np.array([2.0 - 1.05, 1.0]), np.array([2.0 + 0.5, 1.0])
+    for hint in ({"feet_near": feet}, {"head_near": head}, {"head_near": head + [0.3, 0.1], "feet_near": head}):
+        torso, _, found = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
+        assert np.linalg.norm(found - head) < 0.1 and abs(torso[0] - 2.0) < 0.06, (hint, torso, found)
+    for hint in ({"feet_near": head}, {"head_near": feet}):
+        torso, _, found = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
+        assert np.linalg.norm(found - feet) < 0.1, (hint, found)
+    # where they stood is no guide when it is about as far from both ends (someone who sat on a
+    # bed and lay back) or far from the body (someone who tripped while walking): the profile
+    # tells, and what only the profile told is not kept for the next frame
+    bulk = np.where(xy[:, 0] > 1.7, 3.0, 1.0)
+    for stood in ([1.75, 1.0], [2.0 + 0.5 + 1.5, 1.0]):
+        torso, _, found = _lying_body(xy, bulk, 0.05, 0.3, 0.92 * 1.6, feet_near=np.array(stood))
+        assert found is None and abs(torso[0] - 2.0) < 0.06, (stood, torso, found)
+
+
+def test_someone_on_the_floor_behind_a_sofa_is_tracked_at_their_torso():
+    """fall-behind-sofa: the sofa hides the body from cam1 and cam2.  Before the probe left out
+    pairs of views the race sat at her feet, 85 cm from her torso (tracked 19 % of the time)."""
+    run = run_scenario("fall-behind-sofa", 16)
+    lying = _lying_frames(run, ("on_floor",), 8.0)
+    assert len(lying) > 100
+    xy = [min(np.hypot(tr["x"] - p["torso"][0], tr["y"] - p["torso"][1]) for tr in tracks) for t, tracks, p in lying if tracks]
+    assert len(xy) == len(lying)
+    assert np.median(xy) < 0.08 and np.percentile(xy, 95) < 0.15, np.round(np.percentile(xy, [50, 95]), 3)
