@@ -59,15 +59,18 @@ LYING_HEAD_KEEP_M = 0.4  # the head end stays where it was when an end of the bo
 LYING_FEET_MARGIN_M = 0.5  # the feet are at the end nearer where the person stood, when nearer by this much ...
 LYING_TOPPLE_S = 2.5  # ... if the body is found this soon after they stood (a fall; lying down on a bed takes longer)
 LYING_FEET_NEAR_M = 0.6  # ... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere)
-LYING_PEAK_BIN_M = 0.1  # bins of the profile along the body
+LYING_PEAK_BIN_M = 0.1
+LYING_GUESS_FLIP = 15  # frames the profile must disagree with its earlier choice before it changes its mind  # bins of the profile along the body
 LYING_RIVAL_ABOVE_M = 0.25  # a race whose top is this much higher is someone else beside the body ...
 LYING_RIVAL_RADIUS_M = 0.3  # ... whose feet and legs take the cells this close to them
-LYING_SAME_BODY_M = 0.25  # two lying races whose torso points are this close have found one body: they merge at once
+LYING_SAME_BODY_M = 0.25  # two lying races whose torso points are this close have found one body: they merge at once ...
+LYING_SAME_BOX = 0.7  # ... as do two whose body boxes overlap by this share of the smaller one
 LYING_BODY_MARGIN_M = 0.15  # the body's box reaches this far beyond its cells
 
 
 def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: float, min_length: float = 0.0,
-                head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+                head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None,
+                guess_near: np.ndarray | None = None, flip: bool = False) -> tuple | None:
     """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
     is not kept from frame to frame) of a body lying down from the cells ``xy``
     (n, 2) of its hull, each weighted by the levels it fills (n,); None when the cells are not a
@@ -79,7 +82,11 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     person last stood: a fall topples about the feet) when the other is within
     ``LYING_FEET_NEAR_M`` of it and the two differ by ``LYING_FEET_MARGIN_M``; else the end nearer the peak of the profile along the body (its
     bulk, chest and hips, is nearer the head than the feet; a hull from two views is too coarse
-    for that, hence the other two first)."""
+    for that, hence the other two first).  The profile's choice holds to ``guess_near`` (its
+    choice last frame) unless ``flip`` (it has disagreed for a while): a frame's profile is noisy.
+
+    Returns (torso, box, head end or None, the profile's guess or None, whether this frame's
+    profile disagreed with ``guess_near``)."""
     m = (w[:, None] * xy).sum(axis=0) / w.sum()
     d = xy - m
     cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(axis=0) / w.sum()
@@ -99,18 +106,25 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
         d = np.linalg.norm(ends - feet_near, axis=1)
         if abs(d[0] - d[1]) > LYING_FEET_MARGIN_M and d.min() < LYING_FEET_NEAR_M:
             sign = 1.0 if d[0] < d[1] else -1.0
-    known = bool(sign)
+    known, disagrees = bool(sign), False
     if not sign:
         edges = np.arange(lo, hi + LYING_PEAK_BIN_M, LYING_PEAK_BIN_M)
         profile = np.convolve(np.histogram(a, edges, weights=w)[0], [1.0, 2.0, 1.0], mode="same")
         peak = 0.5 * (edges[:-1] + edges[1:])[profile.argmax()]
         sign = 1.0 if hi - peak < peak - lo else -1.0
+        if guess_near is not None:
+            d = np.linalg.norm(ends - guess_near, axis=1)
+            if d.min() < LYING_HEAD_KEEP_M:
+                held = 1.0 if d[1] < d[0] else -1.0
+                disagrees = held != sign
+                sign = sign if flip else held
     # from the head end, and from the feet, as on a body of the person's length: the mean of the two
     # halves the error when the cells of one end are missing (hidden, or not different from the floor)
     middle = 0.5 * (lo + hi)
     torso = m + (middle + sign * (0.5 - torso_fraction) * max(length, min_length)) * axis
     margin = step / 2 + LYING_BODY_MARGIN_M
-    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), (ends[1 if sign > 0 else 0] if known else None)
+    end = ends[1 if sign > 0 else 0]
+    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), (end if known else None), (None if known else end), disagrees
 
 
 @dataclass
@@ -289,12 +303,14 @@ class TrackerCore:
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.body = bodies[r][1] if r in bodies else None
             if r in bodies:  # kept while the body is missed for a frame
-                info.head = bodies[r][2]
+                info.head, guess, disagrees = bodies[r][2:]
+                info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= LYING_GUESS_FLIP else info.guess_against + 1
+                info.guess = guess
             if info.top >= LYING_STOOD_FRACTION * (info.stature or LYING_DEFAULT_STATURE_M) and speed[r] < CENTRE_PROBE_SPEED:
                 # standing (not walking, not toppling): where the feet will be if they fall
                 info.stood = (races.position[r, :2] if info.centre is None else info.centre).copy()
                 info.stood_t = t
-                info.head = None
+                info.head = info.guess = None
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
@@ -435,7 +451,8 @@ class TrackerCore:
                 stature = info.stature if info.stature_samples >= STATURE_MIN_SAMPLES else LYING_DEFAULT_STATURE_M
                 # where they stood tells the feet after a fall (down within seconds), not after lying down on a bed
                 stood = info.stood if info.stood is not None and t - info.stood_t <= LYING_TOPPLE_S else None
-                body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature, info.head, stood)
+                body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature, info.head, stood,
+                                   info.guess, info.guess_against >= LYING_GUESS_FLIP)
                 if body is not None:
                     out[int(probe[j])] = body
             todo = np.asarray(again, int)
@@ -570,13 +587,19 @@ class TrackerCore:
         radius = np.where(low[:, None] & low[None, :], p.lying_merge_radius_m, p.merge_radius_m)
         close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < radius, 1)))}
         self._close_since = {k: self._close_since.get(k, t) for k in close}
-        # two races whose lying probes found the same body (torso points together) are one person now
+        # two races whose lying probes found the same body (torso points together, or mostly the
+        # same box: they may guess different head ends) are one person now
         same: set[tuple[int, int]] = set()  # ... and the older one, who has been followed longer, stays
         lying = [i for i, r in enumerate(races.info) if r.lying and r.centre is not None]
         if len(lying) > 1:
             c = np.array([races.info[i].centre for i in lying])
             dc = np.linalg.norm(c[:, None] - c[None], axis=2)
-            for a, b in zip(*np.nonzero(np.triu(dc < LYING_SAME_BODY_M, 1))):
+            b = np.array([races.info[i].body for i in lying])
+            lo, hi = np.maximum(b[:, None, :2], b[None, :, :2]), np.minimum(b[:, None, 2:], b[None, :, 2:])
+            inter = np.prod(np.clip(hi - lo, 0.0, None), axis=2)
+            area = np.prod(b[:, 2:] - b[:, :2], axis=1)
+            overlap = inter / np.maximum(np.minimum(area[:, None], area[None]), 1e-9)
+            for a, b in zip(*np.nonzero(np.triu((dc < LYING_SAME_BODY_M) | (overlap >= LYING_SAME_BOX), 1))):
                 self._close_since[(ids[lying[a]], ids[lying[b]])] = -np.inf
                 same.add((ids[lying[a]], ids[lying[b]]))
         quality = {r.id: r.quality for r in races.info}

@@ -34,7 +34,9 @@ class RaceInfo:
     stature_samples: int = 0  # ... over this many frames
     centre: np.ndarray | None = None  # x-y of the middle of the person's hull (centre probe), None: not probed
     body: np.ndarray | None = None  # a person lying down: x0, y0, x1, y1 of their body on the floor (lying probe), else None
-    head: np.ndarray | None = None  # ... and the x-y of its head end
+    head: np.ndarray | None = None  # ... and the x-y of its head end (None: only guessed from the profile)
+    guess: np.ndarray | None = None  # ... the profile's guess of it, held ...
+    guess_against: int = 0  # ... until the profile has disagreed this many frames in a row
     stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
     stood_t: float = -np.inf  # ... and when
 

@@ -60,7 +60,7 @@ def _body_cells(angle_deg: float, head_cut_m: float = 0.0, step: float = 0.05):
 @pytest.mark.parametrize("angle", [0.0, 37.0, 90.0, 200.0])
 def test_the_torso_of_a_lying_body_is_found_from_its_cells_whatever_its_direction(angle):
     xy, w = _body_cells(angle)
-    torso, box, _ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.6)
+    torso, box, *_ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.6)
     assert np.linalg.norm(torso - [2.0, 1.0]) < 0.06, torso
     assert (box[:2] < xy.min(axis=0)).all() and (box[2:] > xy.max(axis=0)).all()
 
@@ -69,7 +69,7 @@ def test_a_missing_head_costs_half_of_what_is_missing_when_the_stature_is_known(
     """The face of someone on their back can match the floor's colour: the head's cells go.
     From the head end alone the torso would move the whole cut toward the feet."""
     xy, w = _body_cells(0.0, head_cut_m=0.3)
-    torso, _, _ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.68)
+    torso, *_ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.68)
     assert abs(torso[0] - 2.0) < 0.3 / 2 + 0.03 and abs(torso[1] - 1.0) < 0.02, torso
 
 
@@ -92,17 +92,17 @@ def test_where_the_person_stood_and_where_the_head_was_tell_the_head_end():
     flat = np.ones(len(xy))  # no profile to go by: every cell fills one level
     feet, head = np.array([2.0 - 1.05, 1.0]), np.array([2.0 + 0.5, 1.0])
     for hint in ({"feet_near": feet}, {"head_near": head}, {"head_near": head + [0.3, 0.1], "feet_near": head}):
-        torso, _, found = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
+        torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
         assert np.linalg.norm(found - head) < 0.1 and abs(torso[0] - 2.0) < 0.06, (hint, torso, found)
     for hint in ({"feet_near": head}, {"head_near": feet}):
-        torso, _, found = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
+        torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
         assert np.linalg.norm(found - feet) < 0.1, (hint, found)
     # where they stood is no guide when it is about as far from both ends (someone who sat on a
     # bed and lay back) or far from the body (someone who tripped while walking): the profile
     # tells, and what only the profile told is not kept for the next frame
     bulk = np.where(xy[:, 0] > 1.7, 3.0, 1.0)
     for stood in ([1.75, 1.0], [2.0 + 0.5 + 1.5, 1.0]):
-        torso, _, found = _lying_body(xy, bulk, 0.05, 0.3, 0.92 * 1.6, feet_near=np.array(stood))
+        torso, _, found, *_ = _lying_body(xy, bulk, 0.05, 0.3, 0.92 * 1.6, feet_near=np.array(stood))
         assert found is None and abs(torso[0] - 2.0) < 0.06, (stood, torso, found)
 
 
@@ -115,3 +115,15 @@ def test_someone_on_the_floor_behind_a_sofa_is_tracked_at_their_torso():
     xy = [min(np.hypot(tr["x"] - p["torso"][0], tr["y"] - p["torso"][1]) for tr in tracks) for t, tracks, p in lying if tracks]
     assert len(xy) == len(lying)
     assert np.median(xy) < 0.08 and np.percentile(xy, 95) < 0.15, np.round(np.percentile(xy, [50, 95]), 3)
+
+
+def test_the_profiles_guess_of_the_head_holds_until_it_disagrees_for_a_while():
+    """With no better cue the profile guesses the head; a frame whose profile says the other end
+    does not move the torso by half a body at once."""
+    xy, _ = _body_cells(0.0)
+    bulk = np.where(xy[:, 0] > 1.7, 3.0, 1.0)  # the profile says: head at the +x end
+    feet = np.array([2.0 - 1.05, 1.0])
+    torso, _, head, guess, disagrees = _lying_body(xy, bulk, 0.05, 0.3, 1.5, guess_near=feet)
+    assert head is None and disagrees and np.linalg.norm(guess - feet) < 0.1 and torso[0] < 1.8, (torso, guess)
+    torso, _, _, guess, _ = _lying_body(xy, bulk, 0.05, 0.3, 1.5, guess_near=feet, flip=True)
+    assert np.linalg.norm(guess - feet) > 1.0 and abs(torso[0] - 2.0) < 0.06, (torso, guess)
