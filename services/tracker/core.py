@@ -399,8 +399,9 @@ class TrackerCore:
                 use = np.where((use > 0) & (n[one, np.arange(P)] < min_points), two, use)
         return ok[use, np.arange(P)], n[use, np.arange(P)], use
 
-    def _probe_lying(self, t: float, tops: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
-        """{race index: (torso x-y, body box x0, y0, x1, y1, head x-y)} of each low race whose person lies down.
+    def _probe_lying(self, t: float, tops: np.ndarray) -> dict[int, tuple]:
+        """{race index: what ``_lying_body`` found (torso x-y, body box x0, y0, x1, y1, head end,
+        the profile's guess, whether the profile disagreed)} for each low race whose person lies down.
 
         The hull of someone lying (on the floor, a bed, a sofa) is a long body in the top
         30 cm of its height; the race's mean sits anywhere along it (the middle of the hull, or
@@ -427,7 +428,7 @@ class TrackerCore:
         # someone upright or crouching beside the body is not part of it (a second race on the body has its top)
         rivals = tops[None, :] >= tops[probe, None] + LYING_RIVAL_ABOVE_M  # (P, R)
         centre = races.position[probe, :2].copy()
-        out: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        out: dict[int, tuple] = {}
         todo = np.arange(len(probe))
         for _ in range(2):  # a body reaching the grid's edge: once more, round its cells
             P = len(todo)
