@@ -41,6 +41,12 @@ CENTRE_PROBE_MIN_POINTS = 6
 CENTRE_PROBE_MIN_AREA_M2 = 0.025
 TOP_GAP_M = 0.1  # the longest unsupported stretch of the top probe's column that is bridged (the neck)
 CENTRE_PROBE_SPEED = 0.3  # m/s: faster races are walking people, left to the race mean
+# stoop probe (see TrackerCore._probe_centres): the section of an upright person's hull this far
+# under its top is their head (a few hundred cm^2); of someone bending down, their back: a person
+# whose top is over STOOP_MIN_TOP_M with a section of STOOP_MIN_AREA_M2 or more there is stooping
+STOOP_PROBE_DEPTH_M = 0.18
+STOOP_MIN_AREA_M2 = 0.07
+STOOP_MIN_TOP_M = 1.0
 # lying probe (see TrackerCore._probe_lying): races whose top is under LYING_PROBE_MAX_TOP_M (on
 # the floor, a bed or a sofa) are probed on a grid of +-LYING_PROBE_HALF_M at these depths under their top
 LYING_PROBE_MAX_TOP_M = 1.0
@@ -285,7 +291,7 @@ class TrackerCore:
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
-        centres = self._probe_centres(heights) if self.p.centre_probe else np.full((len(races), 2), np.nan)
+        centres, stooped = self._probe_centres(heights) if self.p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         bodies = self._probe_lying(t, heights) if self.p.centre_probe else {}
         for r, body in bodies.items():
             centres[r] = body[0]
@@ -297,10 +303,12 @@ class TrackerCore:
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
-            if speed[r] >= CENTRE_PROBE_SPEED and info.top >= self.p.lying_top_m:  # walking: upright, the top is their stature
+            # walking upright (not lying on a sofa, the race drifting along the body): the top is their stature
+            if speed[r] >= CENTRE_PROBE_SPEED and info.top >= STOOP_MIN_TOP_M and r not in bodies:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
+            info.stooped = bool(stooped[r])
             info.body = bodies[r][1] if r in bodies else None
             if r in bodies:  # kept while the body is missed for a frame
                 info.head, guess, disagrees = bodies[r][2:]
@@ -315,8 +323,9 @@ class TrackerCore:
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
 
-    def _probe_centres(self, tops: np.ndarray) -> np.ndarray:
-        """(R, 2) x-y centre of each upright, slow race's person (nan where not probed).
+    def _probe_centres(self, tops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R, 2) x-y centre of each upright, slow race's person (nan where not probed), and (R,)
+        whether they stoop (their hull's section STOOP_PROBE_DEPTH_M under the top is a back, not a head).
 
         Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
         nothing pulls a race to the middle of its person: one that lagged behind someone who
@@ -328,11 +337,11 @@ class TrackerCore:
         """
         races, p = self.races, self.p
         R = len(races)
-        out = np.full((R, 2), np.nan)
+        out, stooped = np.full((R, 2), np.nan), np.zeros(R, bool)
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < CENTRE_PROBE_SPEED))
         if not len(probe) or self.fitness.active.sum() < 2:
-            return out
+            return out, stooped
         g = np.arange(-CENTRE_PROBE_HALF_M, CENTRE_PROBE_HALF_M + 1e-9, CENTRE_PROBE_STEP_M)
         gx, gy = np.meshgrid(g, g)
         grid = np.column_stack([gx.ravel(), gy.ravel()])
@@ -351,7 +360,13 @@ class TrackerCore:
         open_ = (use > 0) & (ok & edge[None]).any(axis=1)
         centre = (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
         out[probe] = np.where(((n >= CENTRE_PROBE_MIN_POINTS) & ~open_)[:, None], centre, np.nan)
-        return out
+        tall = np.flatnonzero(tops[probe] >= STOOP_MIN_TOP_M)
+        if len(tall):  # the section just under the top: a head, or the back of someone bending down
+            slab = pts[tall, 0].copy()
+            slab[..., 2] = (tops[probe[tall]] - STOOP_PROBE_DEPTH_M)[:, None]
+            _, n, _ = self._saturated(slab, probe[tall], rivals[tall], 0)  # every view: a head cut by one is no back
+            stooped[probe[tall]] = n * CENTRE_PROBE_STEP_M ** 2 >= STOOP_MIN_AREA_M2
+        return out, stooped
 
     def _saturated(self, pts: np.ndarray, probe: np.ndarray, rivals: np.ndarray, min_points: float,
                    rival_radius: float | None = None, two_hidden: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -716,6 +731,8 @@ class TrackerCore:
             return z_mean
         if r.lying:
             return max(r.top - self.p.lying_torso_depth_m, LYING_PROBE_MIN_Z_M)
+        if r.stooped:  # the top is the back, over the torso
+            return r.top - self.p.stoop_torso_depth_m
         depth = self.p.head_to_torso_m if r.stature is None else self.p.torso_depth_fraction * r.stature
         return max(r.top - depth, self.p.torso_fraction * r.top)
 

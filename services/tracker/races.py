@@ -39,6 +39,7 @@ class RaceInfo:
     guess_against: int = 0  # ... until the profile has disagreed this many frames in a row
     stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
     stood_t: float = -np.inf  # ... and when
+    stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
 
     @property
     def lying(self) -> bool:

@@ -44,6 +44,7 @@ class TrackerParams(Model):
     head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person (until their stature is known)...")
     torso_depth_fraction: float = Field(0.315, gt=0.0, lt=1.0, description="... once the person has walked and their stature (the top of a walking person) is known: this fraction of it below the top (anthropometry: the torso centre is at about 69 % of the stature)...")
     torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
+    stoop_torso_depth_m: float = Field(0.22, gt=0.0, description="'torso' model, a person bending down (the section of their hull 18 cm under its top is a back, not a head): the torso centre sits this far below the top.")
     lying_torso_fraction: float = Field(0.3, gt=0.0, lt=0.5, description="'torso' model, a person lying down (a body at least 1 m long in the top 30 cm of its hull): the torso centre is this fraction of the body's length from its head end (the end nearer the bulk of the body)...")
     lying_torso_depth_m: float = Field(0.25, gt=0.0, description="... and this far below the top of the hull (on the floor or on a bed).")
     max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
