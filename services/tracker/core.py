@@ -303,8 +303,10 @@ class TrackerCore:
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
-            # walking upright (not lying on a sofa, the race drifting along the body): the top is their stature
-            if speed[r] >= CENTRE_PROBE_SPEED and info.top >= STOOP_MIN_TOP_M and r not in bodies:
+            # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
+            # moving as fast along the body; a top well under the stature learned so far is not a walk)
+            upright = info.top >= max(STOOP_MIN_TOP_M, LYING_STOOD_FRACTION * (info.stature or 0.0)) and r not in bodies
+            if speed[r] >= CENTRE_PROBE_SPEED and upright:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
             info.centre = None if np.isnan(centres[r]).any() else centres[r]

@@ -15,6 +15,7 @@ class SimRun:
     steps: list = field(default_factory=list)  # (t, [track dicts], [truth dicts])
     alarms: list = field(default_factory=list)  # AlarmChange.to_json()
     evaluator: Evaluator | None = None
+    pipeline: RoomPipeline | None = None  # the capture -> tracker (-> alarm) cores, as they ended
 
     @property
     def summary(self) -> dict:
@@ -34,7 +35,7 @@ def run_scenario(name: str, duration_s: float | None = None, seed: int = 0, alar
         for cam in site.rooms[0].cameras:
             cam.capture = cam.capture.model_copy(update=capture)
     pipe = RoomPipeline(site, site.rooms[0].id, seed=seed, alarms=alarms)
-    run = SimRun(sim, evaluator=Evaluator(warmup_s=warmup_s))
+    run = SimRun(sim, evaluator=Evaluator(warmup_s=warmup_s), pipeline=pipe)
     n = sim.frame_count() if duration_s is None else min(sim.frame_count(), int(round(duration_s * sim.fps)))
     for i in range(int(start_s * sim.fps), n):
         t = sim.time(i)

@@ -12,3 +12,30 @@ def test_someone_standing_still_while_a_camera_is_down_keeps_their_height():
     dz = [tracks[0]["z"] - truth[0]["torso"][2] for t, tracks, truth in run.steps if 11.5 <= t <= 15.5 and len(tracks) == 1]
     assert len(dz) > 50
     assert np.percentile(np.abs(dz), 95) < 0.08, np.round(np.percentile(dz, [5, 50, 95]), 3)
+
+
+def test_someone_bending_down_is_published_at_their_torso_not_under_it():
+    """crouch-pickup: anna crouches (knees bent, 2.6-5.8 s), then bends from the hips (9.3-11.3 s).
+    Bent over, the top of her hull is her back, 20 cm over her torso: the upright rule (a third
+    of her stature under the top) put her point 27 cm under her torso.  Crouching and standing
+    keep the upright rule."""
+    run = run_scenario("crouch-pickup", 11.3)
+    def dz(t0, t1):
+        return [tracks[0]["z"] - truth[0]["torso"][2] for t, tracks, truth in run.steps if t0 <= t <= t1 and len(tracks) == 1]
+    bend, crouch, stand = dz(9.6, 11.2), dz(3.0, 5.5), dz(7.0, 8.8)
+    assert len(bend) > 20 and len(crouch) > 30 and len(stand) > 20
+    assert np.percentile(np.abs(bend), 95) < 0.1, np.round(np.percentile(bend, [5, 50, 95]), 3)
+    assert np.percentile(np.abs(crouch), 95) < 0.1, np.round(np.percentile(crouch, [5, 50, 95]), 3)
+    assert np.percentile(np.abs(stand), 95) < 0.15, np.round(np.percentile(stand, [5, 50, 95]), 3)
+
+
+def test_a_race_drifting_along_a_body_on_a_sofa_does_not_learn_a_stature():
+    """lie-sofa: bob (1.72 m) walks in and lies down on the sofa at about 5 s.  The race drifts
+    along his body faster than a walk while its top is 0.9 m: that was taken for walking and his
+    stature sank to 1.4 m as he sat down and to 1.1 m in 5 s lying (so the torso of his body, and his height when he gets up, came
+    out wrong).  Only an upright walk (top over 1 m and near the stature learned so far, no body found) teaches it."""
+    run = run_scenario("lie-sofa", 10.0)
+    assert run.steps[-1][2][0]["posture"] == "lying"
+    info = [r for r in run.pipeline.tracker.races.info if r.confirmed]
+    assert len(info) == 1 and info[0].lying
+    assert info[0].stature > 1.55, info[0].stature
