@@ -65,6 +65,9 @@ LYING_HEAD_KEEP_M = 0.4  # the head end stays where it was when an end of the bo
 LYING_FEET_MARGIN_M = 0.5  # the feet are at the end nearer where the person stood, when nearer by this much ...
 LYING_TOPPLE_S = 2.5  # ... if the body is found this soon after they stood (a fall; lying down on a bed takes longer)
 LYING_FEET_NEAR_M = 0.6  # ... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere)
+LYING_SAT_S = 1.0  # someone whose top stayed between 1 m and LYING_STOOD_FRACTION of their stature this long sat up ...
+LYING_RECLINE_S = 3.0  # ... and a body found this soon after: they lay back, and the head is at the end their upper body went to ...
+LYING_UPPER_MARGIN_M = 0.1  # ... where it last was (over 1 m) at least this far from the middle of the body
 LYING_PEAK_BIN_M = 0.1
 LYING_GUESS_FLIP = 15  # frames the profile must disagree with its earlier choice before it changes its mind  # bins of the profile along the body
 LYING_RIVAL_ABOVE_M = 0.25  # a race whose top is this much higher is someone else beside the body ...
@@ -76,7 +79,7 @@ LYING_BODY_MARGIN_M = 0.15  # the body's box reaches this far beyond its cells
 
 def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: float, min_length: float = 0.0,
                 head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None,
-                guess_near: np.ndarray | None = None, flip: bool = False) -> tuple | None:
+                guess_near: np.ndarray | None = None, flip: bool = False, upper_near: np.ndarray | None = None) -> tuple | None:
     """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
     is not kept from frame to frame) of a body lying down from the cells ``xy``
     (n, 2) of its hull, each weighted by the levels it fills (n,); None when the cells are not a
@@ -84,9 +87,12 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     stature, when known: the cells of one end may be hidden or taken by someone beside them).
 
     Which end is the head: the end within ``LYING_HEAD_KEEP_M`` of ``head_near`` (where it was
-    last frame: the body has not moved); else the end further from ``feet_near`` (where the
+    last frame: the body has not moved), or nearer it by ``LYING_FEET_MARGIN_M`` with ``head_near``
+    on the body's axis (the cells of the head's end are missed this frame: ``head_near`` is kept); else the end further from ``feet_near`` (where the
     person last stood: a fall topples about the feet) when the other is within
-    ``LYING_FEET_NEAR_M`` of it and the two differ by ``LYING_FEET_MARGIN_M``; else the end nearer the peak of the profile along the body (its
+    ``LYING_FEET_NEAR_M`` of it and the two differ by ``LYING_FEET_MARGIN_M``; else the end on the side of
+    ``upper_near`` (where the upper body of someone who sat up last was, over 1 m: they lay back) when
+    it is ``LYING_UPPER_MARGIN_M`` off the middle; else the end nearer the peak of the profile along the body (its
     bulk, chest and hips, is nearer the head than the feet; a hull from two views is too coarse
     for that, hence the other two first).  The profile's choice holds to ``guess_near`` (its
     choice last frame) unless ``flip`` (it has disagreed for a while): a frame's profile is noisy.
@@ -104,14 +110,23 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
         return None
     ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
     sign = 0.0  # +1: the head is at the hi end
+    kept = None
     if head_near is not None:
         d = np.linalg.norm(ends - head_near, axis=1)
-        if d.min() < LYING_HEAD_KEEP_M:
+        # the head's end, or the cells of its end missed this frame (the end further from the feet, still on the axis)
+        off_axis = abs(float((head_near - m) @ np.array([-axis[1], axis[0]])))
+        if d.min() < LYING_HEAD_KEEP_M or (d.max() - d.min() >= LYING_FEET_MARGIN_M and off_axis < LYING_HEAD_KEEP_M):
             sign = 1.0 if d[1] < d[0] else -1.0
+            kept = None if d.min() < LYING_HEAD_KEEP_M else head_near
     if not sign and feet_near is not None:
         d = np.linalg.norm(ends - feet_near, axis=1)
         if abs(d[0] - d[1]) > LYING_FEET_MARGIN_M and d.min() < LYING_FEET_NEAR_M:
             sign = 1.0 if d[0] < d[1] else -1.0
+    middle = 0.5 * (lo + hi)
+    if not sign and upper_near is not None:
+        off = float((upper_near - m) @ axis) - middle
+        if abs(off) >= LYING_UPPER_MARGIN_M:
+            sign = 1.0 if off > 0 else -1.0
     known, disagrees = bool(sign), False
     if not sign:
         edges = np.arange(lo, hi + LYING_PEAK_BIN_M, LYING_PEAK_BIN_M)
@@ -126,11 +141,11 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
                 sign = sign if flip else held
     # from the head end, and from the feet, as on a body of the person's length: the mean of the two
     # halves the error when the cells of one end are missing (hidden, or not different from the floor)
-    middle = 0.5 * (lo + hi)
     torso = m + (middle + sign * (0.5 - torso_fraction) * max(length, min_length)) * axis
     margin = step / 2 + LYING_BODY_MARGIN_M
     end = ends[1 if sign > 0 else 0]
-    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), (end if known else None), (None if known else end), disagrees
+    head = (end if kept is None else kept) if known else None
+    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), head, (None if known else end), disagrees
 
 
 @dataclass
@@ -316,11 +331,17 @@ class TrackerCore:
                 info.head, guess, disagrees = bodies[r][2:]
                 info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= LYING_GUESS_FLIP else info.guess_against + 1
                 info.guess = guess
-            if info.top >= LYING_STOOD_FRACTION * (info.stature or LYING_DEFAULT_STATURE_M) and speed[r] < CENTRE_PROBE_SPEED:
+            standing = info.top >= LYING_STOOD_FRACTION * (info.stature or LYING_DEFAULT_STATURE_M)
+            if standing and speed[r] < CENTRE_PROBE_SPEED:
                 # standing (not walking, not toppling): where the feet will be if they fall
                 info.stood = (races.position[r, :2] if info.centre is None else info.centre).copy()
                 info.stood_t = t
                 info.head = info.guess = None
+            if standing:
+                info.sat, info.sat_since = None, None
+            elif info.top >= STOOP_MIN_TOP_M and r not in bodies:  # sitting up (or lying back: the upper body over 1 m)
+                info.sat_since = t if info.sat_since is None else info.sat_since
+                info.sat, info.sat_t = races.position[r, :2].copy(), t
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
@@ -469,8 +490,11 @@ class TrackerCore:
                 stature = info.stature if info.stature_samples >= STATURE_MIN_SAMPLES else LYING_DEFAULT_STATURE_M
                 # where they stood tells the feet after a fall (down within seconds), not after lying down on a bed
                 stood = info.stood if info.stood is not None and t - info.stood_t <= LYING_TOPPLE_S else None
+                # someone who sat up and lay back (on a sofa or a bed) has their head where their upper body went
+                sat = (info.sat if stood is None and info.sat is not None and info.sat_t - info.sat_since >= LYING_SAT_S
+                       and t - info.sat_t <= LYING_RECLINE_S else None)
                 body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature, info.head, stood,
-                                   info.guess, info.guess_against >= LYING_GUESS_FLIP)
+                                   info.guess, info.guess_against >= LYING_GUESS_FLIP, sat)
                 if body is not None:
                     out[int(probe[j])] = body
             todo = np.asarray(again, int)
@@ -642,6 +666,8 @@ class TrackerCore:
                 by_id[st].head = by_id[g].head
             if by_id[st].stood is None and by_id[g].stood is not None:
                 by_id[st].stood, by_id[st].stood_t = by_id[g].stood, by_id[g].stood_t
+            if by_id[st].sat is None and by_id[g].sat is not None:
+                by_id[st].sat, by_id[st].sat_since, by_id[st].sat_t = by_id[g].sat, by_id[g].sat_since, by_id[g].sat_t
         gone = races.remove(keep)
         self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & set(into))}
         out = []

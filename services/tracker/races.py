@@ -39,6 +39,9 @@ class RaceInfo:
     guess_against: int = 0  # ... until the profile has disagreed this many frames in a row
     stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
     stood_t: float = -np.inf  # ... and when
+    sat: np.ndarray | None = None  # x-y of the race while the person sat up (top over 1 m, under the standing height) ...
+    sat_since: float | None = None  # ... since when ...
+    sat_t: float = -np.inf  # ... and when last
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
 
     @property
