@@ -127,3 +127,32 @@ def test_the_profiles_guess_of_the_head_holds_until_it_disagrees_for_a_while():
     assert head is None and disagrees and np.linalg.norm(guess - feet) < 0.1 and torso[0] < 1.8, (torso, guess)
     torso, _, _, guess, _ = _lying_body(xy, bulk, 0.05, 0.3, 1.5, guess_near=feet, flip=True)
     assert np.linalg.norm(guess - feet) > 1.0 and abs(torso[0] - 2.0) < 0.06, (torso, guess)
+
+
+def test_where_the_upper_body_of_someone_who_lay_back_went_tells_the_head_end():
+    """lie-sofa: bob sits up, then lies back; his upper body (the race, its top still over 1 m)
+    goes toward where his head will be, while his legs swing up to the other end.  Where it last
+    was tells the head when it is off the body's middle; near the middle it tells nothing."""
+    xy, _ = _body_cells(0.0)
+    flat = np.ones(len(xy))
+    head, feet = np.array([2.5, 1.0]), np.array([0.95, 1.0])
+    middle = 0.5 * (head + feet)
+    torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, upper_near=middle + [0.15, 0.05])
+    assert np.linalg.norm(found - head) < 0.1 and abs(torso[0] - 2.0) < 0.06, (torso, found)
+    torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, upper_near=middle - [0.15, 0.0])
+    assert np.linalg.norm(found - feet) < 0.1, found
+    _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, upper_near=middle + [0.05, 0.0])
+    assert found is None
+
+
+def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame():
+    """From two views the cells of the head's end come and go: the head end is the end nearer
+    where the head was (by half a metre, on the body's axis), and where it was is kept; a point
+    off the axis (the body moved) is no guide."""
+    head = np.array([2.5, 1.0])
+    xy, w = _body_cells(0.0, head_cut_m=0.6)
+    flat = np.ones(len(xy))
+    torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head)
+    assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.6 / 2 + 0.03, (torso, found)  # half of what is missing
+    _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head + [0.0, 0.6])
+    assert found is None

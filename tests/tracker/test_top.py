@@ -29,13 +29,18 @@ def test_someone_bending_down_is_published_at_their_torso_not_under_it():
     assert np.percentile(np.abs(stand), 95) < 0.15, np.round(np.percentile(stand, [5, 50, 95]), 3)
 
 
-def test_a_race_drifting_along_a_body_on_a_sofa_does_not_learn_a_stature():
+def test_someone_lying_on_a_sofa_keeps_their_stature_and_their_head_end():
     """lie-sofa: bob (1.72 m) walks in and lies down on the sofa at about 5 s.  The race drifts
     along his body faster than a walk while its top is 0.9 m: that was taken for walking and his
     stature sank to 1.4 m as he sat down and to 1.1 m in 5 s lying (so the torso of his body, and his height when he gets up, came
     out wrong).  Only an upright walk (top over 1 m and near the stature learned so far, no body found) teaches it."""
-    run = run_scenario("lie-sofa", 10.0)
+    run = run_scenario("lie-sofa", 14.0)
     assert run.steps[-1][2][0]["posture"] == "lying"
     info = [r for r in run.pipeline.tracker.races.info if r.confirmed]
     assert len(info) == 1 and info[0].lying
     assert info[0].stature > 1.55, info[0].stature
+    # his head is at the end his upper body went to as he lay back, and stays there (the profile
+    # of a body seen from two views flipped it every few seconds: 65 cm off, his legs)
+    xy = [np.hypot(tracks[0]["x"] - truth[0]["torso"][0], tracks[0]["y"] - truth[0]["torso"][1])
+          for t, tracks, truth in run.steps if t >= 6.0 and len(tracks) == 1]
+    assert len(xy) > 100 and max(xy) < 0.3, np.round(np.percentile(xy, [50, 95, 100]), 3)
