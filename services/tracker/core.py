@@ -68,8 +68,8 @@ LYING_FEET_NEAR_M = 0.6  # ... and this near (feet stay put in a fall; someone w
 LYING_SAT_S = 1.0  # someone whose top stayed between 1 m and LYING_STOOD_FRACTION of their stature this long sat up ...
 LYING_RECLINE_S = 3.0  # ... and a body found this soon after: they lay back, and the head is at the end their upper body went to ...
 LYING_UPPER_MARGIN_M = 0.1  # ... where it last was (over 1 m) at least this far from the middle of the body
-LYING_PEAK_BIN_M = 0.1
-LYING_GUESS_FLIP = 15  # frames the profile must disagree with its earlier choice before it changes its mind  # bins of the profile along the body
+LYING_PEAK_BIN_M = 0.1  # bins of the profile along the body
+LYING_GUESS_FLIP = 15  # frames the profile must disagree with its earlier choice before it changes its mind
 LYING_RIVAL_ABOVE_M = 0.25  # a race whose top is this much higher is someone else beside the body ...
 LYING_RIVAL_RADIUS_M = 0.3  # ... whose feet and legs take the cells this close to them
 LYING_SAME_BODY_M = 0.25  # two lying races whose torso points are this close have found one body: they merge at once ...
@@ -103,7 +103,8 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     d = xy - m
     cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(axis=0) / w.sum()
     axis = np.linalg.eigh(cov)[1][:, 1]  # eigenvalues ascending: the long axis is the last
-    a, b = d @ axis, d @ np.array([-axis[1], axis[0]])
+    across = np.array([-axis[1], axis[0]])
+    a, b = d @ axis, d @ across
     lo, hi = np.percentile(a, [1, 99])
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
     if length < LYING_MIN_LENGTH_M or length < LYING_MIN_ASPECT * width:
@@ -114,7 +115,7 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     if head_near is not None:
         d = np.linalg.norm(ends - head_near, axis=1)
         # the head's end, or the cells of its end missed this frame (the end further from the feet, still on the axis)
-        off_axis = abs(float((head_near - m) @ np.array([-axis[1], axis[0]])))
+        off_axis = abs(float((head_near - m) @ across))
         if d.min() < LYING_HEAD_KEEP_M or (d.max() - d.min() >= LYING_FEET_MARGIN_M and off_axis < LYING_HEAD_KEEP_M):
             sign = 1.0 if d[1] < d[0] else -1.0
             kept = None if d.min() < LYING_HEAD_KEEP_M else head_near
@@ -306,15 +307,15 @@ class TrackerCore:
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
-        centres, stooped = self._probe_centres(heights) if self.p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
-        bodies = self._probe_lying(t, heights) if self.p.centre_probe else {}
+        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
+        centres, stooped = self._probe_centres(heights, speed) if self.p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
+        bodies = self._probe_lying(t, heights, speed) if self.p.centre_probe else {}
         for r, body in bodies.items():
             centres[r] = body[0]
         found = ~np.isnan(centres).any(axis=1)
         if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
         people = self._person_boxes()
-        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
@@ -346,8 +347,8 @@ class TrackerCore:
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
 
-    def _probe_centres(self, tops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R, 2) x-y centre of each upright, slow race's person (nan where not probed), and (R,)
+    def _probe_centres(self, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R, 2) x-y centre of each upright, slow race's person (``speed``: the races' x-y speeds; nan where not probed), and (R,)
         whether they stoop (their hull's section STOOP_PROBE_DEPTH_M under the top is a back, not a head).
 
         Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
@@ -361,7 +362,6 @@ class TrackerCore:
         races, p = self.races, self.p
         R = len(races)
         out, stooped = np.full((R, 2), np.nan), np.zeros(R, bool)
-        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < CENTRE_PROBE_SPEED))
         if not len(probe) or self.fitness.active.sum() < 2:
             return out, stooped
@@ -437,7 +437,7 @@ class TrackerCore:
                 use = np.where((use > 0) & (n[one, np.arange(P)] < min_points), two, use)
         return ok[use, np.arange(P)], n[use, np.arange(P)], use
 
-    def _probe_lying(self, t: float, tops: np.ndarray) -> dict[int, tuple]:
+    def _probe_lying(self, t: float, tops: np.ndarray, speed: np.ndarray) -> dict[int, tuple]:
         """{race index: what ``_lying_body`` found (torso x-y, body box x0, y0, x1, y1, head end,
         the profile's guess, whether the profile disagreed)} for each low race whose person lies down.
 
@@ -452,7 +452,6 @@ class TrackerCore:
         """
         races, p = self.races, self.p
         # not only slow ones: a race drifts along a lying body; but not while falling (the hull is not yet a body)
-        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         probe = np.flatnonzero((tops < LYING_PROBE_MAX_TOP_M) & (speed < LYING_PROBE_SPEED))
         if not len(probe) or self.fitness.active.sum() < 2:
             return {}
@@ -641,9 +640,9 @@ class TrackerCore:
             inter = np.prod(np.clip(hi - lo, 0.0, None), axis=2)
             area = np.prod(b[:, 2:] - b[:, :2], axis=1)
             overlap = inter / np.maximum(np.minimum(area[:, None], area[None]), 1e-9)
-            for a, b in zip(*np.nonzero(np.triu((dc < LYING_SAME_BODY_M) | (overlap >= LYING_SAME_BOX), 1))):
-                self._close_since[(ids[lying[a]], ids[lying[b]])] = -np.inf
-                same.add((ids[lying[a]], ids[lying[b]]))
+            for i, j in zip(*np.nonzero(np.triu((dc < LYING_SAME_BODY_M) | (overlap >= LYING_SAME_BOX), 1))):
+                self._close_since[(ids[lying[i]], ids[lying[j]])] = -np.inf
+                same.add((ids[lying[i]], ids[lying[j]]))
         quality = {r.id: r.quality for r in races.info}
         # the race that has followed the person better (smoothed best fitness) stays; on a tie the older one
         into: dict[int, int] = {}  # dropped race -> the one it merges into
@@ -661,13 +660,11 @@ class TrackerCore:
         keep = np.array([r.id not in into for r in races.info])
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
         by_id = {r.id: r for r in races.info}
-        for g, st in into.items():  # what told the head end of a lying body goes on with it
-            if by_id[st].head is None and by_id[g].head is not None:
-                by_id[st].head = by_id[g].head
-            if by_id[st].stood is None and by_id[g].stood is not None:
-                by_id[st].stood, by_id[st].stood_t = by_id[g].stood, by_id[g].stood_t
-            if by_id[st].sat is None and by_id[g].sat is not None:
-                by_id[st].sat, by_id[st].sat_since, by_id[st].sat_t = by_id[g].sat, by_id[g].sat_since, by_id[g].sat_t
+        for g, st in into.items():  # what tells the head end of a lying body goes on with it
+            for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t")):
+                if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
+                    for name in group:
+                        setattr(by_id[st], name, getattr(by_id[g], name))
         gone = races.remove(keep)
         self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & set(into))}
         out = []
