@@ -55,6 +55,9 @@ from services.common.config.capture import CaptureParams
 _KERNEL = np.ones((3, 3), np.uint8)
 BOOTSTRAP_SAMPLES = 9
 LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
+ARRIVAL_ROOM_AROUND = 0.7  # ... and the first sample agrees with the median on this share of the 3 px round it
+ARRIVAL_EDGE_RATIO = 1.0  # ... and someone came there when its outline is this much more an edge of the frame than of it
+GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 
 
@@ -142,16 +145,56 @@ class PaperBackground(MotionDetector):
         self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
         if len(self._samples) >= BOOTSTRAP_SAMPLES:
             stack = np.stack(self._samples)
-            self.background = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
+            median = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
+            standing = self._still_arrivals(image, median, self._samples)
+            np.copyto(median, self._samples[0], where=standing[:, :, None] if median.ndim == 3 else standing)
+            self.background = median
             self._samples = None
             self.last_update = t
-            self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool)
+            self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool) & ~standing
             if self._after_change:
                 self._after_change = False
-                self._prior_from_library()
+                self._prior_from_library(image)
 
-    def _prior_from_library(self) -> None:
-        """After a lighting change: what differs from the chosen relit earlier background is remembered with it."""
+    def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
+        """(H, W) bool: what the bootstrap's median took in that is someone who came and stood still.
+
+        The median of the samples holds whoever stood still for most of them, as if they were the
+        room.  Where the first two samples agree, the median differs from them and the frame
+        still shows the median, either someone came and stays (the first samples show the room)
+        or someone stood there at first and went (the median shows the room).  Their outline tells which, as for ghosts: someone who is there
+        is an edge of the frame, not of the room behind them.  Those pixels get the first sample,
+        so the person shows, if the first sample agrees with the median round them (the inside
+        of someone's shirt who walked on is steady and has no edge; the rest of them is round
+        it).  A wrong call shows a ghost, which heals as ghosts do.
+        """
+        if self.p.ghost_edge_ratio <= 0:
+            return np.zeros(image.shape[:2], bool)
+        first = samples[0]
+        steady = 1 - self._moving(samples[1], first)
+        came = self._moving(median, first) & self._moving(image, first) & (1 - self._moving(image, median))
+        came = cv2.morphologyEx(came & steady, cv2.MORPH_OPEN, _KERNEL)
+        wins = _outline_wins(came, image, first, ARRIVAL_EDGE_RATIO).view(np.uint8)
+        # ... and the first sample shows the room round them (not the rest of someone who walked on)
+        n, labels = cv2.connectedComponents(wins, connectivity=8)
+        if n <= 1:
+            return wins.view(bool)
+        ring = cv2.dilate(labels.astype(np.uint16), np.ones((7, 7), np.uint8))
+        ring[wins.view(bool)] = 0
+        agrees = (1 - self._moving(first, median)).view(bool)
+        total = np.bincount(ring.ravel(), minlength=n)
+        room = np.bincount(ring[agrees], minlength=n)
+        keep = room >= ARRIVAL_ROOM_AROUND * np.maximum(total, 1)
+        keep[0] = False
+        return keep[labels]
+
+    def _prior_from_library(self, image: np.ndarray) -> None:
+        """After a lighting change: what differs from the chosen relit earlier background is remembered with it.
+
+        Someone who stood still while the new background was learnt is in it; the earlier room,
+        relit, is behind them.  Told by their outline (an edge of the frame, not of the earlier
+        room), they get the earlier room at once, and show; the rest waits until it shows again.
+        """
         level = float(self.background.mean())
         best = None
         for k, (old, old_level) in enumerate(self._library):
@@ -165,7 +208,15 @@ class PaperBackground(MotionDetector):
             if best is None or key < best[0]:
                 best = (key, predicted, differs)
         if best is not None:
-            self._remember(best[2], best[1])
+            _, predicted, differs = best
+            standing = np.zeros(differs.shape, bool)
+            if self.p.ghost_edge_ratio > 0:
+                there = differs.view(np.uint8) & (1 - self._moving(image, self.background))
+                standing = _outline_wins(cv2.morphologyEx(there, cv2.MORPH_OPEN, _KERNEL), image, predicted, ARRIVAL_EDGE_RATIO)
+                np.copyto(self.background, predicted, where=standing[:, :, None] if predicted.ndim == 3 else standing)
+                if self._learned_ghosts is not None:
+                    self._learned_ghosts &= ~standing
+            self._remember(differs & ~standing, predicted)
             self.priors_from_library += 1
 
     def _empty_room(self) -> tuple[np.ndarray, float]:
@@ -227,7 +278,8 @@ class PaperBackground(MotionDetector):
                 protect = tracked if protect is None else (np.asarray(protect, dtype=bool) | tracked)
             self._update(image, t, mask, frame_moving, protect)
             updated = True
-        elif (self.p.ghost_s > 0 or self._learned_ghosts is not None or self._absorbed is not None) and t >= self._next_ghost_check:
+        elif (self.p.ghost_s > 0 or self.p.ghost_edge_ratio > 0 or self._learned_ghosts is not None
+              or self._absorbed is not None) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             changed = self._restore_absorbed(image, t)
             if self._absorb_ghosts(image, t, mask, protect, tracked) or changed:
@@ -272,19 +324,41 @@ class PaperBackground(MotionDetector):
                 start_up = mask.view(bool) & self._learned_ghosts & (self._last_moving < t - self.p.learned_ghost_s)
                 if tracked is not None:
                     start_up &= ~np.asarray(tracked, dtype=bool)
+                if start_up.any() and self.p.ghost_edge_ratio > 0:  # nor someone standing there, told by their outline
+                    start_up &= ~_outline_wins(start_up.view(np.uint8), image, self.background, ARRIVAL_EDGE_RATIO)
                 still |= start_up
             else:
                 self._learned_ghosts = None
         if protect is not None:
             still &= ~np.asarray(protect, dtype=bool)
-        if not still.any():
+        ghosts = self._outline_ghosts(image, t, mask)
+        if not (still.any() or ghosts.any()):
             return False
         bg = self.background.copy()
-        self._remember(still, bg)
+        self._remember(still & ~ghosts, bg)
+        if ghosts.any() and self._absorbed is not None:  # what a ghost showed is no one's earlier background
+            self._absorbed &= ~ghosts
+        still |= ghosts
         np.copyto(bg, image, where=still[:, :, None] if bg.ndim == 3 else still)
         self.background = bg
         self.ghosts_absorbed += 1
         return True
+
+    def _outline_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray) -> np.ndarray:
+        """(H, W) bool: the still motion blobs that are ghosts, told by their outline.
+
+        Where a person stands, their outline is an edge of the frame (them against the room)
+        and not of the background (the room alone); where the background holds someone who has
+        gone, it is the other way round.  A blob still for ``learned_ghost_s`` (at least 1 s)
+        whose outline is ``ghost_edge_ratio`` times more an edge of the background than of the
+        frame is a ghost, whoever tracks it: the start-up background that took in someone
+        standing still, or the one re-learnt when the lights came on.  The outline is taken
+        where the blob meets the room, not where it meets something that moves.
+        """
+        if self.p.ghost_edge_ratio <= 0:
+            return np.zeros(mask.shape, bool)
+        still = (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
+        return _outline_wins(still, self.background, image, self.p.ghost_edge_ratio, beside=mask & (1 - still))
 
     def _restore_absorbed(self, image: np.ndarray, t: float) -> bool:
         """Absorbed pixels whose earlier background shows again, unchanged for the ghost time, get it back.
@@ -341,6 +415,35 @@ def relit(old: np.ndarray, new: np.ndarray) -> np.ndarray:
         if ok[:, c].any():
             gain[c] = np.median(n[ok[:, c], c] / o[ok[:, c], c])
     return np.clip(old.astype(np.float32) * (gain if old.ndim == 3 else gain[0]), 0, 255).astype(np.uint8)
+
+
+def _outline_wins(blobs: np.ndarray, image: np.ndarray, other: np.ndarray, ratio: float, beside: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool: the blobs of ``blobs`` (uint8 0/1) whose outline is ``ratio`` times more an
+    edge of ``image`` than of ``other`` (summed over the outline, at least
+    ``GHOST_MIN_OUTLINE_PX`` long; not where a blob touches the image border or ``beside``)."""
+    n, labels = cv2.connectedComponents(blobs, connectivity=8)
+    if n <= 1:
+        return np.zeros(blobs.shape, bool)
+    outline = blobs.view(bool) & ~cv2.erode(blobs, _KERNEL, borderType=cv2.BORDER_REPLICATE).view(bool)
+    if beside is not None:
+        outline &= ~cv2.dilate(beside, _KERNEL, iterations=2).view(bool)
+    lab = labels[outline]
+    counts = np.bincount(lab, minlength=n)
+    in_image = np.bincount(lab, weights=_edges(image)[outline], minlength=n)
+    in_other = np.bincount(lab, weights=_edges(other)[outline], minlength=n)
+    wins = (counts >= GHOST_MIN_OUTLINE_PX) & (in_image > ratio * in_other)
+    wins[0] = False
+    return wins[labels]
+
+
+def _edges(image: np.ndarray) -> np.ndarray:
+    """(H, W) float32 edge strength: the largest |dx| + |dy| (Sobel) over the channels, taken
+    over a 3x3 neighbourhood (a mask's outline may sit a pixel off the edge that made it)."""
+    f = image.astype(np.float32)
+    e = np.abs(cv2.Sobel(f, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(f, cv2.CV_32F, 0, 1))
+    if e.ndim == 3:
+        e = e.max(axis=2)
+    return cv2.dilate(e, _KERNEL)
 
 
 def _drop_small_blobs(mask: np.ndarray, min_px: int) -> np.ndarray:

@@ -121,13 +121,19 @@ def test_a_still_blob_is_absorbed_after_ghost_s_unless_protected():
     assert min(cover_kept[i] for i in range(15 + int(4.5 * FPS), 120)) > 0.9
 
 
-def test_an_absorbed_still_person_who_leaves_gets_the_earlier_background_back():
+OUTLINE = 2.0  # ghost_edge_ratio: outline ghosts on (opt-in)
+
+
+@pytest.mark.parametrize("outline", [0.0, OUTLINE])
+def test_someone_who_walks_in_at_the_end_of_the_bootstrap_stands_still_and_leaves(outline):
     """Start-up ghost healing absorbs whatever is still where the just-learned background differed,
-    and that can be a person standing there (or, later, the legs of someone who fell there).  When
-    they go, long after the healing window, the wall and floor they hid come back at once: no
-    ghost of theirs until the next beta update (4 min)."""
+    and (outline ghosts off) that can be a person standing there (or, later, the legs of someone
+    who fell there); when they go, long after the healing window, the wall and floor they hid
+    come back at once: no ghost of theirs until the next beta update (4 min).  With outline
+    ghosts on they are not absorbed: their outline is an edge of the frame, not of the
+    background; they are seen the whole time they stand, and nothing is left when they go."""
     room = Room()
-    det = PaperBackground(CaptureParams(bootstrap_s=2.0))
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=outline))
     person_px = room.render([Person(x=80, y=215)])[1] > 0
     # walks in at the end of the bootstrap (so is not in the median), stands still, leaves at 14 s
     at = lambda i: [Person(x=80 - 4 * (28 - i), y=215)] if i < 28 else ([Person(x=80, y=215)] if i < 210 else [])  # noqa: E731
@@ -135,9 +141,58 @@ def test_an_absorbed_still_person_who_leaves_gets_the_earlier_background_back():
     for i in range(210 + int(5 * FPS)):
         img, _ = room.render(at(i))
         cover[i] = (det.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
-    assert cover[100] < 0.05  # absorbed: still where the learned background differed
-    assert cover[211] > 0.5  # just gone: the absorbed person differs from the frame (a ghost)
-    assert max(cover[i] for i in range(210 + int(2.5 * FPS), 210 + int(5 * FPS))) < 0.02  # healed at once
+    if outline:
+        assert min(cover[i] for i in range(40, 210)) > 0.9  # seen the whole time they stand
+    else:
+        assert cover[100] < 0.05  # absorbed: still where the learned background differed
+        assert cover[211] > 0.5  # just gone: the absorbed person differs from the frame (a ghost)
+    assert max(cover[i] for i in range(210 + int(2.5 * FPS), 210 + int(5 * FPS))) < 0.02  # healed at once, or nothing left
+    assert det.updates == 0
+
+
+@pytest.mark.parametrize("outline", [0.0, OUTLINE])
+def test_someone_standing_still_for_most_of_the_bootstrap_shows_once_it_is_learned_with_outline_ghosts(outline):
+    """The bootstrap's median takes in whoever stood still for most of its samples (outline
+    ghosts off: absorbed, as in the paper).  With outline ghosts on, someone who walked in after
+    the first samples and stood still is told from someone who stood there at first and went by
+    their outline: the first samples' room is kept behind them, and they show."""
+    room = Room()
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=outline))
+    person_px = room.render([Person(x=150, y=215)])[1] > 0
+    # in from the left, still from frame 9 (0.6 s) on: in 6 of the 9 samples
+    at = lambda i: [Person(x=150 - 8 * max(0, 9 - i), y=215)] if i >= 2 else []  # noqa: E731
+    cover = {}
+    for i in range(int(6 * FPS)):
+        img, _ = room.render(at(i))
+        cover[i] = (det.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
+    seen = min(cover[i] for i in range(int(2.2 * FPS), int(6 * FPS)))
+    assert seen > 0.8 if outline else seen < 0.3
+
+
+@pytest.mark.parametrize("outline", [0.0, OUTLINE])
+def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_tracks_it_with_outline_ghosts(outline):
+    """Someone stands still from the very first frame through the bootstrap: the background holds
+    them.  When they walk off, their ghost is still, and a race found on it protects it from
+    the updates and from start-up healing (outline ghosts off: it stays).  With outline ghosts
+    on, its outline is an edge of the background, not of the frame: it heals within 2 s all
+    the same, and nothing phantom stays."""
+    room = Room()
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=outline))
+    ghost_px = room.render([Person(x=100, y=215)])[1] > 0
+    box = np.zeros_like(ghost_px)
+    box[ghost_px.any(axis=1).nonzero()[0].min() - 4:, :] = False
+    ys, xs = ghost_px.nonzero()
+    box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True  # the race's person box
+    leave = int(4 * FPS)
+    at = lambda i: [Person(x=100 + 6 * max(0, i - leave), y=215)]  # noqa: E731
+    cover = {}
+    for i in range(leave + int(4 * FPS)):
+        img, _ = room.render(at(i))
+        cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box).mask & ghost_px).mean() / ghost_px.mean()
+    assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
+    assert cover[leave + 8] > 0.5  # gone: the ghost
+    late = max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS)))
+    assert (late < 0.02) if outline else (late > 0.5)  # healed, or the ghost stays
     assert det.updates == 0
 
 

@@ -144,3 +144,14 @@ def test_two_people_side_by_side_are_two_tracks_again_soon_after_they_part():
             d = [np.linalg.norm(np.subtract([tr["x"], tr["y"]], p["torso"][:2])) for tr in tracks]
             assert d and min(d) < 0.3, f"{p['id']} not tracked at {t:.1f} s ({parted:.1f} s: parted)"
         assert len(tracks) == 2, (t, tracks)
+
+
+def test_with_outline_ghosts_someone_who_stood_through_start_up_leaves_no_phantom_when_they_fall():
+    """fall-backward: she stands still while capture learns its background, so it holds her.
+    When she falls, her ghost stays where she stood, and a race found on it protects it: with
+    the default capture a phantom stands there for the rest of the scene.  With outline ghosts
+    on (capture's ghost_edge_ratio) the ghost heals: no phantom over 2 s, and she is one track."""
+    run = run_scenario("fall-backward", 12.0, capture={"ghost_edge_ratio": 2.0})
+    s = run.summary
+    assert s["longest_phantom_s"] < 2.0 and s["tracked_fraction"]["anna"] > 0.95
+    assert all(len(tracks) == 1 for t, tracks, _ in run.steps if t >= 10.0)
