@@ -73,10 +73,12 @@ class MotionDetector(ABC):
     """Frames in, motion masks out."""
 
     @abstractmethod
-    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None) -> Motion:
+    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
+              settled: np.ndarray | None = None) -> Motion:
         """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
         out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
-        kept out of start-up ghost healing.
+        kept out of start-up ghost healing; settled: (H, W) bool where tracked people who have
+        walked are (no ghost there, whatever its outline: their races are people).
 
         Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
         """
@@ -243,7 +245,8 @@ class PaperBackground(MotionDetector):
         now, before = sum(cv2.mean(image)[:3]), self._bg_mean  # sums over channels
         return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
 
-    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None) -> Motion:
+    def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
+              settled: np.ndarray | None = None) -> Motion:
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
             return Motion(np.zeros(image.shape[:2], bool))
@@ -282,7 +285,7 @@ class PaperBackground(MotionDetector):
               or self._absorbed is not None) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             changed = self._restore_absorbed(image, t)
-            if self._absorb_ghosts(image, t, mask, protect, tracked) or changed:
+            if self._absorb_ghosts(image, t, mask, protect, tracked, settled) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
         return Motion(mask.view(bool), updated=updated)
@@ -311,7 +314,7 @@ class PaperBackground(MotionDetector):
 
 
     def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None,
-                       tracked: np.ndarray | None = None) -> bool:
+                       tracked: np.ndarray | None = None, settled: np.ndarray | None = None) -> bool:
         """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
@@ -332,6 +335,8 @@ class PaperBackground(MotionDetector):
         if protect is not None:
             still &= ~np.asarray(protect, dtype=bool)
         ghosts = self._outline_ghosts(image, t, mask)
+        if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
+            ghosts &= ~np.asarray(settled, dtype=bool)
         if not (still.any() or ghosts.any()):
             return False
         bg = self.background.copy()
@@ -351,9 +356,12 @@ class PaperBackground(MotionDetector):
         and not of the background (the room alone); where the background holds someone who has
         gone, it is the other way round.  A blob still for ``learned_ghost_s`` (at least 1 s)
         whose outline is ``ghost_edge_ratio`` times more an edge of the background than of the
-        frame is a ghost, whoever tracks it: the start-up background that took in someone
-        standing still, or the one re-learnt when the lights came on.  The outline is taken
-        where the blob meets the room, not where it meets something that moves.
+        frame is a ghost, even where a race that has not walked protects it (born on the ghost):
+        the start-up background that took in someone standing still, or the one re-learnt when
+        the lights came on.  Not where a race that walked is (``settled``): a still person's
+        blob may end inside them, where their clothes match the room, and its outline is then an
+        edge of a textured background, not of the frame.  The outline is taken where the blob
+        meets the room, not where it meets something that moves.
         """
         if self.p.ghost_edge_ratio <= 0:
             return np.zeros(mask.shape, bool)

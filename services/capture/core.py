@@ -54,6 +54,7 @@ class CaptureCore:
         self.rejected_models: dict[int, str] = {}  # race -> why its model was not applied (last frame)
         self._protect: np.ndarray | None = None  # tracked-race pixels of the last frame
         self._tracked: np.ndarray | None = None  # the tracked races' (widened) ROIs in the last frame
+        self._settled: np.ndarray | None = None  # ... those of the races that have walked (people, not ghosts)
 
     # ----------------------------------------------------------------- input
     def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -101,13 +102,14 @@ class CaptureCore:
         bgr, grey = self._prepare(frame_bgr)
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
         motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None,
-                                   self._tracked if self.params.protect_tracked else None)
+                                   self._tracked if self.params.protect_tracked else None, self._settled)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling)
-        self._protect = self._tracked = None
+        self._protect = self._tracked = self._settled = None
         if models and self.params.protect_tracked:
             self._tracked = self._tracked_area(models, motion.mask.shape)
+            self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
         if greyscale:
             return out
         idx = np.flatnonzero(motion.mask)

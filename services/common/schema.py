@@ -57,17 +57,22 @@ class ColourModel:
     ``person``: per camera, the image box of the whole tracked person (floor to head), where
     capture must not heal start-up ghosts (someone standing still there is no ghost).  A
     confirmed race whose colour is not learned yet is sent with no boxes and only ``person``.
+    ``still``: the race has not walked (upright, for the tracker's ``WALKED_FRAMES``): it may
+    have been born on a ghost, so capture's outline ghosts may heal under it (a race that walked is a person).
     """
 
     race: int
     boxes: list[tuple[int, int, int, int, int, int]]  # (h_lo, h_hi, s_lo, s_hi, v_lo, v_hi)
     roi: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
     person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
+    still: bool = False
 
     def to_dict(self) -> dict:
         d = {"race": self.race, "boxes": [list(b) for b in self.boxes], "roi": {k: list(v) for k, v in self.roi.items()}}
         if self.person:
             d["person"] = {k: list(v) for k, v in self.person.items()}
+        if self.still:
+            d["still"] = True
         return d
 
     @classmethod
@@ -77,11 +82,14 @@ class ColourModel:
             roi = {str(k): tuple(int(x) for x in v) for k, v in d.get("roi", {}).items()}
             person = {str(k): tuple(int(x) for x in v) for k, v in d.get("person", {}).items()}
             race = int(d["race"])
+            still = d.get("still", False)
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise DecodeError(f"colour model: {exc}") from None
         if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in (*roi.values(), *person.values())):
             raise DecodeError("colour model: boxes need 6 values and rois 4")
-        return cls(race, boxes, roi, person)  # type: ignore[arg-type]
+        if not isinstance(still, bool):
+            raise DecodeError(f"colour model: still must be true or false, got {still!r}")
+        return cls(race, boxes, roi, person, still)  # type: ignore[arg-type]
 
 
 @dataclass

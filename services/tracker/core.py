@@ -51,6 +51,7 @@ STOOP_MIN_TOP_M = 1.0
 # the floor, a bed or a sofa) are probed on a grid of +-LYING_PROBE_HALF_M at these depths under their top
 LYING_PROBE_MAX_TOP_M = 1.0
 LYING_PROBE_HALF_M = 1.3
+WALKED_FRAMES = 8  # a race that walked upright this many frames is a person (capture heals no ghost under it)
 LYING_PROBE_DEPTHS = (0.08, 0.16, 0.24, 0.32, 0.4)
 LYING_PROBE_MIN_Z_M = 0.04
 LYING_PROBE_SPEED = 1.0  # m/s: races faster than this are falling (or getting up), left to the race mean
@@ -325,6 +326,7 @@ class TrackerCore:
             if speed[r] >= CENTRE_PROBE_SPEED and upright:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
+                info.walked = info.walked or info.stature_samples >= WALKED_FRAMES
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.stooped = bool(stooped[r])
             info.body = bodies[r][1] if r in bodies else None
@@ -660,7 +662,8 @@ class TrackerCore:
         keep = np.array([r.id not in into for r in races.info])
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
         by_id = {r.id: r for r in races.info}
-        for g, st in into.items():  # what tells the head end of a lying body goes on with it
+        for g, st in into.items():  # what tells the head end of a lying body goes on with it, and that it walked
+            by_id[st].walked |= by_id[g].walked
             for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t")):
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:
@@ -783,8 +786,8 @@ class TrackerCore:
         out = []
         for r in self.races.info:
             if r.colour is not None:
-                r.colour.person = r.person
+                r.colour.person, r.colour.still = r.person, not r.walked
                 out.append(r.colour)
             elif r.confirmed and r.person:
-                out.append(ColourModel(r.id, [], {}, dict(r.person)))
+                out.append(ColourModel(r.id, [], {}, dict(r.person), not r.walked))
         return out

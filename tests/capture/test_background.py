@@ -169,13 +169,14 @@ def test_someone_standing_still_for_most_of_the_bootstrap_shows_once_it_is_learn
     assert seen > 0.8 if outline else seen < 0.3
 
 
-@pytest.mark.parametrize("outline", [0.0, OUTLINE])
-def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_tracks_it_with_outline_ghosts(outline):
+@pytest.mark.parametrize("outline, walked", [(0.0, False), (OUTLINE, False), (OUTLINE, True)])
+def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_tracks_it_with_outline_ghosts(outline, walked):
     """Someone stands still from the very first frame through the bootstrap: the background holds
     them.  When they walk off, their ghost is still, and a race found on it protects it from
     the updates and from start-up healing (outline ghosts off: it stays).  With outline ghosts
     on, its outline is an edge of the background, not of the frame: it heals within 2 s all
-    the same, and nothing phantom stays."""
+    the same, and nothing phantom stays; unless the race there has walked (``settled``): then
+    it is someone, and stays whatever its outline."""
     room = Room()
     det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=outline))
     ghost_px = room.render([Person(x=100, y=215)])[1] > 0
@@ -188,11 +189,12 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_trac
     cover = {}
     for i in range(leave + int(4 * FPS)):
         img, _ = room.render(at(i))
-        cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box).mask & ghost_px).mean() / ghost_px.mean()
+        cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box, settled=box if walked else None).mask
+                    & ghost_px).mean() / ghost_px.mean()
     assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
     assert cover[leave + 8] > 0.5  # gone: the ghost
     late = max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS)))
-    assert (late < 0.02) if outline else (late > 0.5)  # healed, or the ghost stays
+    assert (late < 0.02) if outline and not walked else (late > 0.5)  # healed, or the ghost stays
     assert det.updates == 0
 
 

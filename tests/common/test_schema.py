@@ -57,3 +57,8 @@ def test_track_and_alarm_messages_validate_content():
     assert decode(encode(ColourModels(room="r", races=[where_only.to_dict()]))).models() == [where_only]
     with pytest.raises(DecodeError, match="rois 4"):
         decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "person": {"cam1": [1, 2]}}])))
+    still = ColourModel(5, [], {}, {"cam1": (10, 20, 30, 90)}, still=True)  # a race that has not walked (maybe on a ghost)
+    assert decode(encode(ColourModels(room="r", races=[still.to_dict()]))).models() == [still]
+    assert "still" not in where_only.to_dict() and not where_only.still  # a race that walked: the default
+    with pytest.raises(DecodeError, match="still must be true or false, got 'yes'"):
+        decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "still": "yes"}])))

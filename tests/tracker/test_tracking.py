@@ -153,5 +153,17 @@ def test_with_outline_ghosts_someone_who_stood_through_start_up_leaves_no_phanto
     on (capture's ghost_edge_ratio) the ghost heals: no phantom over 2 s, and she is one track."""
     run = run_scenario("fall-backward", 12.0, capture={"ghost_edge_ratio": 2.0})
     s = run.summary
+    assert not run.pipeline.tracker.races.info[0].walked  # born on her legs while she stood: not walked (capture may heal under it)
     assert s["longest_phantom_s"] < 2.0 and s["tracked_fraction"]["anna"] > 0.95
     assert all(len(tracks) == 1 for t, tracks, _ in run.steps if t >= 10.0)
+
+
+def test_a_race_that_walked_tells_capture_so_and_one_that_did_not_does_not():
+    """Colour models carry ``still`` for races that have not walked upright (born on a still blob,
+    maybe a ghost): capture's outline ghosts may heal under those only."""
+    run = run_scenario("walk", 4.0)
+    models = run.pipeline.tracker.colour_models()
+    assert models and not any(m.still for m in models)  # she walked in
+    run = run_scenario("fall-backward", 5.0)  # she stood still through capture's start-up: her race never walked
+    models = run.pipeline.tracker.colour_models()
+    assert models and all(m.still for m in models)

@@ -1,0 +1,70 @@
+"""The quick accuracy windows with capture parameters changed, beside the defaults.
+
+    .venv/bin/python bench/bench_capture_option.py '{"ghost_edge_ratio": 2.0}' [--workers 2] [scenario ...]
+
+Each scenario of bench/run.py's quick windows (seed 0) through the pipeline of the accuracy
+benchmark (bench/baselines/common.py Scene: capture -> our tracker), once with the defaults
+(and the scenario's own capture settings) and once with the given parameters on top; prints a
+markdown table of median / p95 error, identity switches, mean tracked and the longest phantom.
+For trying a capture option before it becomes a default (docs/BENCHMARKS.md, "Outline ghosts").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from multiprocessing import Pool
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.baselines.common import Scene, score  # noqa: E402
+from bench.run import QUICK_SECONDS, SCENARIO_CAPTURE, _summary  # noqa: E402
+
+
+def one(job: tuple[str, dict]) -> tuple[str, str, dict]:
+    import cv2
+
+    cv2.setNumThreads(1)
+    name, extra = job
+    capture = {**(SCENARIO_CAPTURE.get(name) or {}), **extra}
+    scene = Scene(name, seed=0, tracker="ours", capture=capture or None)
+    steps = [(f.t, [tr.to_dict() for tr in f.tracker.tracks], f.truth) for f in scene.frames(QUICK_SECONDS.get(name, 20))]
+    return name, json.dumps(extra, sort_keys=True), _summary(score(steps))
+
+
+def cell(s: dict) -> str:
+    if s["median_error_m"] is None:
+        return "– / – / %d / – / %.1f s" % (s["identity_switches"], s["longest_phantom_s"] or 0.0)
+    return "%.1f / %.1f / %d / %d %% / %.1f s" % (100 * s["median_error_m"], 100 * s["p95_error_m"], s["identity_switches"],
+                                              round(100 * s["tracked_fraction"]), s["longest_phantom_s"] or 0.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("capture", help='capture parameters as JSON, e.g. \'{"ghost_edge_ratio": 2.0}\'')
+    ap.add_argument("scenarios", nargs="*", help="default: every quick-window scenario")
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args(argv)
+    try:
+        extra = json.loads(a.capture)
+        assert isinstance(extra, dict)
+    except (ValueError, AssertionError):
+        ap.error(f"capture must be a JSON object of capture parameters, got {a.capture!r}")
+    names = a.scenarios or list(QUICK_SECONDS)
+    unknown = [n for n in names if n not in QUICK_SECONDS]
+    if unknown:
+        ap.error(f"not a quick-window scenario: {', '.join(unknown)} (known: {', '.join(QUICK_SECONDS)})")
+    jobs = [(n, e) for n in names for e in ({}, extra)]
+    with Pool(a.workers) as pool:
+        res = {(n, k): s for n, k, s in pool.imap_unordered(one, jobs)}
+    key = json.dumps(extra, sort_keys=True)
+    print(f"| scenario | defaults | with {key} |\n|---|---|---|")
+    for n in names:
+        print(f"| {n} | {cell(res[(n, '{}')])} | {cell(res[(n, key)])} |")
+    print("\ncells: median / p95 (cm) / identity switches / mean tracked / longest phantom")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
