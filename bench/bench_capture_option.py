@@ -5,21 +5,24 @@
 Each scenario of bench/run.py's quick windows (seed 0) through the pipeline of the accuracy
 benchmark (bench/baselines/common.py Scene: capture -> our tracker), once with the defaults
 (and the scenario's own capture settings) and once with the given parameters on top; prints a
-markdown table of median / p95 error, identity switches, mean tracked and the longest phantom.
-For trying a capture option before it becomes a default (docs/BENCHMARKS.md, "Outline ghosts").
+markdown table of median / p95 error, identity switches, mean tracked and the longest phantom,
+and writes bench/results/capture_option.json for docs/BENCHMARKS.md (bench/report.py).  For
+trying a capture option before it becomes a default.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
+import time
 from multiprocessing import Pool
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.baselines.common import Scene, score  # noqa: E402
-from bench.run import QUICK_SECONDS, SCENARIO_CAPTURE, _summary  # noqa: E402
+from bench.run import QUICK_SECONDS, RESULTS, SCENARIO_CAPTURE, _summary, machine, now  # noqa: E402
 
 
 def one(job: tuple[str, dict]) -> tuple[str, str, dict]:
@@ -34,10 +37,10 @@ def one(job: tuple[str, dict]) -> tuple[str, str, dict]:
 
 
 def cell(s: dict) -> str:
-    if s["median_error_m"] is None:
-        return "– / – / %d / – / %.1f s" % (s["identity_switches"], s["longest_phantom_s"] or 0.0)
-    return "%.1f / %.1f / %d / %d %% / %.1f s" % (100 * s["median_error_m"], 100 * s["p95_error_m"], s["identity_switches"],
-                                              round(100 * s["tracked_fraction"]), s["longest_phantom_s"] or 0.0)
+    def num(v: float | None, fmt: str, scale: float = 100.0) -> str:
+        return "–" if v is None or v != v else fmt % (scale * v)  # None or NaN (nobody to score)
+    return " / ".join([num(s["median_error_m"], "%.1f"), num(s["p95_error_m"], "%.1f"), str(s["identity_switches"]),
+                       num(s["tracked_fraction"], "%.0f %%"), num(s["longest_phantom_s"] or 0.0, "%.1f s", 1.0)])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("capture", help='capture parameters as JSON, e.g. \'{"ghost_edge_ratio": 2.0}\'')
     ap.add_argument("scenarios", nargs="*", help="default: every quick-window scenario")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=RESULTS / "capture_option.json",
+                    help="result file for bench/report.py (docs/BENCHMARKS.md); default bench/results/capture_option.json")
     a = ap.parse_args(argv)
     try:
         extra = json.loads(a.capture)
@@ -56,12 +61,19 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         ap.error(f"not a quick-window scenario: {', '.join(unknown)} (known: {', '.join(QUICK_SECONDS)})")
     jobs = [(n, e) for n in names for e in ({}, extra)]
+    t0 = time.perf_counter()
     with Pool(a.workers) as pool:
         res = {(n, k): s for n, k, s in pool.imap_unordered(one, jobs)}
     key = json.dumps(extra, sort_keys=True)
+    rows = [{"scenario": n, "seconds": QUICK_SECONDS[n], "defaults": res[(n, "{}")], "option": res[(n, key)]} for n in names]
+    command = " ".join([".venv/bin/python bench/bench_capture_option.py", shlex.quote(a.capture), *names])
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps({"section": "capture_option", "mode": "quick", "command": command, "date": now(), "machine": machine(),
+                                 "ok": True, "wall_s": round(time.perf_counter() - t0, 1),
+                                 "results": {"capture": extra, "rows": rows}}, indent=1))
     print(f"| scenario | defaults | with {key} |\n|---|---|---|")
-    for n in names:
-        print(f"| {n} | {cell(res[(n, '{}')])} | {cell(res[(n, key)])} |")
+    for r in rows:
+        print(f"| {r['scenario']} | {cell(r['defaults'])} | {cell(r['option'])} |")
     print("\ncells: median / p95 (cm) / identity switches / mean tracked / longest phantom")
     return 0
 

@@ -24,6 +24,7 @@ PICTURES = ROOT / "docs" / "bench"
 SECTIONS = [
     ("accuracy", "Tracking accuracy over the scenario library"),
     ("falls", "Fall detection"),
+    ("capture_option", "A capture option beside the defaults: outline ghosts"),
     ("tracker_speed", "Tracker speed"),
     ("paper_loop", "Speed-up over the 2009 method as a Python loop"),
     ("capture", "Capture"),
@@ -281,6 +282,28 @@ up after 20 s) and the default **60 s in full mode**."""
     return "\n\n".join(body)
 
 
+def s_capture_option(rec: dict | None) -> str:
+    head = """Capture's opt-in *outline ghosts* (`ghost_edge_ratio`, docs/TRACKER.md, Known limitations): a
+still blob whose outline is an edge of the background and not of the frame is a ghost and heals
+even under a race that has not walked; someone who stood still while a background was learnt is
+told from a ghost by their outline and shows. Off by default. Each scenario's quick window
+(seed 0) through capture and our tracker, with the defaults and with the option; not part of
+`make bench` (it doubles the accuracy run). Cells: median / p95 3D error (cm) / identity
+switches / mean tracked / longest phantom."""
+    cmd = ".venv/bin/python bench/bench_capture_option.py '{\"ghost_edge_ratio\": 2.0}'"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+
+    def cell(s: dict) -> str:
+        return " / ".join([cm(s["median_error_m"]).replace(" cm", ""), cm(s["p95_error_m"]).replace(" cm", ""), str(s["identity_switches"]),
+                           pct(s["tracked_fraction"]), f"{s.get('longest_phantom_s') or 0.0:.1f} s"])
+
+    option = json.dumps(rec["results"]["capture"], sort_keys=True)
+    rows = [[r["scenario"], f"{r['seconds']:g} s", cell(r["defaults"]), cell(r["option"])] for r in rec["results"]["rows"]]
+    return "\n\n".join([head, provenance(rec), table(["scenario", "window", "defaults", f"with `{option}`"], rows)])
+
+
 def s_tracker_speed(rec: dict | None) -> str:
     head = """Iterations per second of the evolutive algorithm on one core (`OPENBLAS_NUM_THREADS=1`,
 `cv2.setNumThreads(1)`), 320x240 masks of upright people (cylinders of 0.2 m radius projected
@@ -501,7 +524,7 @@ faller reached the floor as a vertical line."""
         f"![{p.stem}](bench/{p.name})" for p in pngs[:4])
 
 
-RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
+RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "capture_option": s_capture_option, "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
           "capture": s_capture, "simulator": s_simulator, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
           "pictures": s_pictures}
 SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results

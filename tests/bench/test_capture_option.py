@@ -1,4 +1,5 @@
 """bench/bench_capture_option.py: a capture option beside the defaults on the quick windows."""
+import json
 import sys
 from pathlib import Path
 
@@ -11,8 +12,12 @@ if str(ROOT) not in sys.path:
 from bench import bench_capture_option  # noqa: E402
 
 
-def test_a_capture_option_is_scored_beside_the_defaults(capsys):
-    assert bench_capture_option.main(['{"diff_threshold": 255}', "walk", "--workers", "2"]) == 0
+def test_a_capture_option_is_scored_beside_the_defaults(capsys, tmp_path):
+    out = tmp_path / "capture_option.json"
+    assert bench_capture_option.main(['{"diff_threshold": 255}', "walk", "--workers", "2", "--out", str(out)]) == 0
+    rec = json.loads(out.read_text())  # for docs/BENCHMARKS.md
+    assert rec["results"]["capture"] == {"diff_threshold": 255} and rec["results"]["rows"][0]["scenario"] == "walk"
+    assert "bench_capture_option.py" in rec["command"] and rec["machine"]["cores"] >= 1
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("| walk |"))
     defaults, blind = [c.strip() for c in row.strip("|").split("|")[1:]]
     median, p95, switches, tracked, _ = [v.strip() for v in defaults.split("/")]

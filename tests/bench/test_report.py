@@ -54,6 +54,8 @@ def fixture():
         "alarm": rec("alarm", {"rows": [{"people": 4, "iterations": 600, "observe_ms": {"median": 0.6, "p95": 0.7, "max": 10.0},
                                          "commits": 200, "record_ms": {"median": 0.5, "p95": 0.6, "max": 2.0}}]}),
         "notify": {**rec("notify", None), "ok": False, "error": "RuntimeError: alarm bench-0: no Twilio request within 10 s"},
+        "capture_option": rec("capture_option", {"capture": {"ghost_edge_ratio": 2.0}, "rows": [
+            {"scenario": "walk", "seconds": 20, "defaults": summary(0.05), "option": {**summary(0.04), "longest_phantom_s": 1.5}}]}),
     }
 
 
@@ -66,6 +68,7 @@ def test_every_section_renders_with_its_command_and_machine_and_failures_say_so(
         assert f"bench/run.py --quick --only {section}" in text
     assert "5.0 cm / 12.0 cm" in text  # ours beside the triangulation baseline
     assert "**16.5×**" in text
+    assert '| walk | 20 s | 5.0 / 10.0 / 0 / 100 % / 0.0 s | 4.0 / 8.0 / 0 / 100 % / 1.5 s |' in text  # a capture option beside the defaults
     assert "**FAILED**" in text and "no Twilio request within 10 s" in text  # a failed section is not silent
     assert "Not run yet" in text  # the system section has no results in the fixture
     assert "¹ not run by this command" in text  # day-in-the-flat was kept from an earlier full run
