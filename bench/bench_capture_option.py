@@ -16,7 +16,7 @@ import json
 import shlex
 import sys
 import time
-from multiprocessing import Pool
+from multiprocessing import get_context
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -25,14 +25,14 @@ from bench.baselines.common import Scene, score  # noqa: E402
 from bench.run import QUICK_SECONDS, RESULTS, SCENARIO_CAPTURE, _summary, machine, now  # noqa: E402
 
 
-def one(job: tuple[str, dict]) -> tuple[str, str, dict]:
+def one(job: tuple[str, dict, float]) -> tuple[str, str, dict]:
     import cv2
 
     cv2.setNumThreads(1)
-    name, extra = job
+    name, extra, seconds = job
     capture = {**(SCENARIO_CAPTURE.get(name) or {}), **extra}
     scene = Scene(name, seed=0, tracker="ours", capture=capture or None)
-    steps = [(f.t, [tr.to_dict() for tr in f.tracker.tracks], f.truth) for f in scene.frames(QUICK_SECONDS.get(name, 20))]
+    steps = [(f.t, [tr.to_dict() for tr in f.tracker.tracks], f.truth) for f in scene.frames(seconds)]
     return name, json.dumps(extra, sort_keys=True), _summary(score(steps))
 
 
@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("capture", help='capture parameters as JSON, e.g. \'{"ghost_edge_ratio": 2.0}\'')
     ap.add_argument("scenarios", nargs="*", help="default: every quick-window scenario")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seconds", type=float, help="score this many seconds of every scenario instead of its quick window")
     ap.add_argument("--out", type=Path, default=RESULTS / "capture_option.json",
                     help="result file for bench/report.py (docs/BENCHMARKS.md); default bench/results/capture_option.json")
     a = ap.parse_args(argv)
@@ -60,13 +61,20 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [n for n in names if n not in QUICK_SECONDS]
     if unknown:
         ap.error(f"not a quick-window scenario: {', '.join(unknown)} (known: {', '.join(QUICK_SECONDS)})")
-    jobs = [(n, e) for n in names for e in ({}, extra)]
+    if a.seconds is not None and a.seconds <= 2.0:
+        ap.error(f"--seconds must be over 2 (the first 2 s are not scored), got {a.seconds:g}")
+    window = {n: a.seconds or QUICK_SECONDS[n] for n in names}
+    jobs = [(n, e, window[n]) for n in names for e in ({}, extra)]
     t0 = time.perf_counter()
-    with Pool(a.workers) as pool:
-        res = {(n, k): s for n, k, s in pool.imap_unordered(one, jobs)}
+    if a.workers <= 1:
+        res = {(n, k): s for n, k, s in map(one, jobs)}
+    else:  # spawned, not forked: a fork of a process with threads running (zenoh, OpenCV) can hang
+        with get_context("spawn").Pool(a.workers) as pool:
+            res = {(n, k): s for n, k, s in pool.imap_unordered(one, jobs)}
     key = json.dumps(extra, sort_keys=True)
-    rows = [{"scenario": n, "seconds": QUICK_SECONDS[n], "defaults": res[(n, "{}")], "option": res[(n, key)]} for n in names]
-    command = " ".join([".venv/bin/python bench/bench_capture_option.py", shlex.quote(a.capture), *names])
+    rows = [{"scenario": n, "seconds": window[n], "defaults": res[(n, "{}")], "option": res[(n, key)]} for n in names]
+    command = " ".join([".venv/bin/python bench/bench_capture_option.py", shlex.quote(a.capture), *a.scenarios,
+                        *(["--seconds", f"{a.seconds:g}"] if a.seconds else [])])
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps({"section": "capture_option", "mode": "quick", "command": command, "date": now(), "machine": machine(),
                                  "ok": True, "wall_s": round(time.perf_counter() - t0, 1),
