@@ -214,13 +214,16 @@ def test_a_person_absorbed_by_the_papers_update_leaves_no_ghost_when_they_go():
     assert max(cover[i] for i in range(90 + int(2 * FPS), 90 + int(3.5 * FPS))) < 0.02  # back before the next update
 
 
-def test_someone_still_while_the_lights_come_back_leaves_no_ghost_when_they_go():
+@pytest.mark.parametrize("outline", [0.0, 2.0])
+def test_someone_still_while_the_lights_come_back_leaves_no_ghost_when_they_go(outline):
     """The lights go off and on again while someone stays still (asleep, or standing in the dark):
     the re-learnt background holds them.  The background from before the lights went off,
     relit, says what is behind them, so when they go their spot heals within 2 s instead of
-    showing their ghost until the next beta update (4 min)."""
+    showing their ghost until the next beta update (4 min).  With outline ghosts on, their
+    outline (an edge of the frame, not of the relit room) tells that they are there: the relit
+    room goes behind them at once and they are seen while they stay."""
     room = Room()
-    det = PaperBackground(CaptureParams(bootstrap_s=2.0))
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=outline))
     person_px = room.render([Person(x=150, y=215)])[1] > 0
     still = lambda i: [Person(x=150 - 4 * (60 - i), y=215)] if 40 <= i < 60 else ([Person(x=150, y=215)] if 60 <= i < 300 else [])  # noqa: E731
     gain = lambda i: 0.12 if 120 <= i < 200 else 1.0  # noqa: E731
@@ -229,8 +232,12 @@ def test_someone_still_while_the_lights_come_back_leaves_no_ghost_when_they_go()
         img, _ = room.render(still(i), gain=gain(i))
         cover[i] = (det.apply(img, i / FPS).mask & person_px).mean() / person_px.mean()
     assert det.lighting_changes >= 2 and det.priors_from_library >= 1
-    assert cover[250] < 0.05  # re-learnt with the still person in it: no motion there
-    assert cover[301] > 0.5  # just gone: the re-learnt background differs from the frame (a ghost)
+    if outline:
+        assert min(cover[i] for i in range(240, 300)) > 0.8  # seen while they stay
+        assert cover[301] < 0.02  # and no ghost when they go: the room is behind them
+    else:
+        assert cover[250] < 0.05  # re-learnt with the still person in it: no motion there
+        assert cover[301] > 0.5  # just gone: the re-learnt background differs from the frame (a ghost)
     assert max(cover[i] for i in range(300 + int(2 * FPS), 300 + int(4 * FPS))) < 0.02  # healed
     assert det.updates == 0
 
