@@ -109,7 +109,8 @@ class CaptureCore:
         self._protect = self._tracked = self._settled = None
         if models and self.params.protect_tracked:
             self._tracked = self._tracked_area(models, motion.mask.shape)
-            self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
+            if self.params.ghost_edge_ratio > 0:  # only outline ghosts ask where the races that walked are
+                self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
         if greyscale:
             return out
         idx = np.flatnonzero(motion.mask)
