@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.baselines.common import Scene, score  # noqa: E402
+from bench.report import option_cell  # noqa: E402
 from bench.run import QUICK_SECONDS, RESULTS, SCENARIO_CAPTURE, _summary, machine, now  # noqa: E402
 
 
@@ -34,13 +35,6 @@ def one(job: tuple[str, dict, float]) -> tuple[str, str, dict]:
     scene = Scene(name, seed=0, tracker="ours", capture=capture or None)
     steps = [(f.t, [tr.to_dict() for tr in f.tracker.tracks], f.truth) for f in scene.frames(seconds)]
     return name, json.dumps(extra, sort_keys=True), _summary(score(steps))
-
-
-def cell(s: dict) -> str:
-    def num(v: float | None, fmt: str, scale: float = 100.0) -> str:
-        return "–" if v is None or v != v else fmt % (scale * v)  # None or NaN (nobody to score)
-    return " / ".join([num(s["median_error_m"], "%.1f"), num(s["p95_error_m"], "%.1f"), str(s["identity_switches"]),
-                       num(s["tracked_fraction"], "%.0f %%"), num(s["longest_phantom_s"] or 0.0, "%.1f s", 1.0)])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
                                  "results": {"capture": extra, "rows": rows}}, indent=1))
     print(f"| scenario | defaults | with {key} |\n|---|---|---|")
     for r in rows:
-        print(f"| {r['scenario']} | {cell(r['defaults'])} | {cell(r['option'])} |")
+        print(f"| {r['scenario']} | {option_cell(r['defaults'])} | {option_cell(r['option'])} |")
     print("\ncells: median / p95 (cm) / identity switches / mean tracked / longest phantom")
     return 0
 

@@ -282,6 +282,12 @@ up after 20 s) and the default **60 s in full mode**."""
     return "\n\n".join(body)
 
 
+def option_cell(s: dict) -> str:
+    """median / p95 (cm) / identity switches / mean tracked / longest phantom of one scenario's summary."""
+    return " / ".join([cm(s["median_error_m"]).replace(" cm", ""), cm(s["p95_error_m"]).replace(" cm", ""), str(s["identity_switches"]),
+                       pct(s["tracked_fraction"]), f"{s.get('longest_phantom_s') or 0.0:.1f} s"])
+
+
 def s_capture_option(rec: dict | None) -> str:
     head = """Capture's opt-in *outline ghosts* (`ghost_edge_ratio`, docs/TRACKER.md, Known limitations): a
 still blob whose outline is an edge of the background and not of the frame is a ghost and heals
@@ -295,12 +301,8 @@ switches / mean tracked / longest phantom."""
     if bad:
         return head + "\n\n" + bad
 
-    def cell(s: dict) -> str:
-        return " / ".join([cm(s["median_error_m"]).replace(" cm", ""), cm(s["p95_error_m"]).replace(" cm", ""), str(s["identity_switches"]),
-                           pct(s["tracked_fraction"]), f"{s.get('longest_phantom_s') or 0.0:.1f} s"])
-
     option = json.dumps(rec["results"]["capture"], sort_keys=True)
-    rows = [[r["scenario"], f"{r['seconds']:g} s", cell(r["defaults"]), cell(r["option"])] for r in rec["results"]["rows"]]
+    rows = [[r["scenario"], f"{r['seconds']:g} s", option_cell(r["defaults"]), option_cell(r["option"])] for r in rec["results"]["rows"]]
     return "\n\n".join([head, provenance(rec), table(["scenario", "window", "defaults", f"with `{option}`"], rows)])
 
 

@@ -164,19 +164,18 @@ class PaperBackground(MotionDetector):
         The median of the samples holds whoever stood still for most of them, as if they were the
         room.  Where the first two samples agree, the median differs from them and the frame
         still shows the median, either someone came and stays (the first samples show the room)
-        or someone stood there at first and went (the median shows the room).  Their outline tells which, as for ghosts: someone who is there
-        is an edge of the frame, not of the room behind them.  Those pixels get the first sample,
-        so the person shows, if the first sample agrees with the median round them (the inside
-        of someone's shirt who walked on is steady and has no edge; the rest of them is round
-        it).  A wrong call shows a ghost, which heals as ghosts do.
+        or someone stood there at first and went (the median shows the room).  Their outline
+        tells which (``_someone_there``).  Those pixels get the first sample, so the person
+        shows, if the first sample agrees with the median round them (the inside of someone's
+        shirt who walked on is steady and has no edge; the rest of them is round it).  A wrong
+        call shows a ghost, which heals as ghosts do.
         """
         if self.p.ghost_edge_ratio <= 0:
             return np.zeros(image.shape[:2], bool)
         first = samples[0]
         steady = 1 - self._moving(samples[1], first)
         came = self._moving(median, first) & self._moving(image, first) & (1 - self._moving(image, median))
-        came = cv2.morphologyEx(came & steady, cv2.MORPH_OPEN, _KERNEL)
-        wins = _outline_wins(came, image, first, ARRIVAL_EDGE_RATIO).view(np.uint8)
+        wins = _someone_there(came & steady, image, first).view(np.uint8)
         # ... and the first sample shows the room round them (not the rest of someone who walked on)
         n, labels = cv2.connectedComponents(wins, connectivity=8)
         if n <= 1:
@@ -213,8 +212,7 @@ class PaperBackground(MotionDetector):
             _, predicted, differs = best
             standing = np.zeros(differs.shape, bool)
             if self.p.ghost_edge_ratio > 0:
-                there = differs.view(np.uint8) & (1 - self._moving(image, self.background))
-                standing = _outline_wins(cv2.morphologyEx(there, cv2.MORPH_OPEN, _KERNEL), image, predicted, ARRIVAL_EDGE_RATIO)
+                standing = _someone_there(differs.view(np.uint8) & (1 - self._moving(image, self.background)), image, predicted)
                 np.copyto(self.background, predicted, where=standing[:, :, None] if predicted.ndim == 3 else standing)
                 if self._learned_ghosts is not None:
                     self._learned_ghosts &= ~standing
@@ -423,6 +421,13 @@ def relit(old: np.ndarray, new: np.ndarray) -> np.ndarray:
         if ok[:, c].any():
             gain[c] = np.median(n[ok[:, c], c] / o[ok[:, c], c])
     return np.clip(old.astype(np.float32) * (gain if old.ndim == 3 else gain[0]), 0, 255).astype(np.uint8)
+
+
+def _someone_there(candidates: np.ndarray, image: np.ndarray, room: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the blobs of ``candidates`` (uint8 0/1, opened first) that are someone in
+    ``image`` in front of ``room``: their outline is more an edge of the frame (them against the
+    room) than of the room behind them (``ARRIVAL_EDGE_RATIO``)."""
+    return _outline_wins(cv2.morphologyEx(candidates, cv2.MORPH_OPEN, _KERNEL), image, room, ARRIVAL_EDGE_RATIO)
 
 
 def _outline_wins(blobs: np.ndarray, image: np.ndarray, other: np.ndarray, ratio: float, beside: np.ndarray | None = None) -> np.ndarray:
