@@ -28,6 +28,11 @@ their ghost until the first update, ``beta`` later.  So for the first ``bootstra
 and then takes their per-pixel median as the background: someone who moves is in fewer than
 half of them and drops out; someone who stays still the whole time is absorbed, as in the paper.
 
+In the dark a person's contrast with the room falls with the light: with ``dark_level`` on
+(opt-in), in a room darker than it the threshold scales down with the brightness, to no less
+than ``noise_sigmas`` times the sensor noise, both measured when the background is learnt
+(``_dark_threshold``).
+
 Lighting: when more than ``lighting_change_fraction`` of the pixels differ from the background,
 or the mean brightness jumps by more than ``lighting_gain_change`` (lights on/off, auto
 exposure), the frame is a lighting change: the background and the previous frame are re-learnt
@@ -96,6 +101,7 @@ class PaperBackground(MotionDetector):
         self.previous: np.ndarray | None = None
         self.last_update = 0.0
         self._samples: list[np.ndarray] | None = None
+        self.threshold = params.diff_threshold  # in use: lower in the dark (``_dark_threshold``)
         self._next_sample = 0.0
         self.updates = 0
         self.lighting_changes = 0
@@ -130,6 +136,7 @@ class PaperBackground(MotionDetector):
         self.previous = image.copy()
         self.last_update = t
         self._samples = [image.copy()] if self.p.bootstrap_s > 0 else None
+        self.threshold = self.p.diff_threshold
         self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
 
     def _bootstrap(self, image: np.ndarray, t: float, mask: np.ndarray, frame_moving: np.ndarray) -> None:
@@ -146,6 +153,7 @@ class PaperBackground(MotionDetector):
         self.background = new
         self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
         if len(self._samples) >= BOOTSTRAP_SAMPLES:
+            self.threshold = self._dark_threshold(self._samples)
             stack = np.stack(self._samples)
             median = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
             standing = self._still_arrivals(image, median, self._samples)
@@ -157,6 +165,18 @@ class PaperBackground(MotionDetector):
             if self._after_change:
                 self._after_change = False
                 self._prior_from_library(image)
+
+    def _dark_threshold(self, samples: list[np.ndarray]) -> int:
+        """The motion threshold for this light: ``diff_threshold`` scaled down with the brightness
+        under ``dark_level`` (someone's contrast with the room falls with the light), but never
+        under ``noise_sigmas`` times the sensor noise (from the last two samples)."""
+        level = float(np.mean(samples[-1]))
+        if self.p.dark_level <= 0 or level >= self.p.dark_level:
+            return self.p.diff_threshold
+        d = cv2.absdiff(samples[-1], samples[-2])
+        sigma = float(np.median(d)) / 0.954 + 0.5  # median |a - b| of two noisy frames = 0.954 sigma (+ rounding)
+        scaled = self.p.diff_threshold * level / self.p.dark_level
+        return int(round(min(self.p.diff_threshold, max(self.p.noise_sigmas * sigma, scaled))))
 
     def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
         """(H, W) bool: what the bootstrap's median took in that is someone who came and stood still.
@@ -233,7 +253,7 @@ class PaperBackground(MotionDetector):
         if d.ndim == 3:
             b, g, r = cv2.split(d)
             d = cv2.max(cv2.max(b, g), r)
-        return cv2.threshold(d, self.p.diff_threshold, 1, cv2.THRESH_BINARY)[1]
+        return cv2.threshold(d, self.threshold, 1, cv2.THRESH_BINARY)[1]
 
     def _is_lighting_change(self, image: np.ndarray, bg_moving: np.ndarray) -> bool:
         if cv2.countNonZero(bg_moving) > self.p.lighting_change_fraction * bg_moving.size:

@@ -273,3 +273,21 @@ def test_a_tracked_persons_silhouette_is_kept_out_of_the_update_but_the_rest_of_
     around = box & ~cv2.dilate(person_px.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
     drifted = room.render([], gain=0.97)[0]
     assert np.abs(det.background[around].astype(int) - drifted[around].astype(int)).mean() < 3.0  # updated around them
+
+
+def test_with_the_dark_threshold_a_person_in_a_dark_room_is_seen_and_the_dark_room_has_no_motion():
+    """dark_level on: in the dark the threshold scales down with the light, to no less than 4
+    times the noise.  Off (the default), the person is lost in the dark."""
+    dim = lambda i: 0.15  # noqa: E731
+    walker = lambda i: [Person(x=60 + 2.0 * i, y=215)] if i >= 45 else []  # noqa: E731
+    assert CaptureParams().dark_level == 0.0
+    for dark_level, seen in ((60.0, True), (0.0, False)):
+        room, det = Room(noise=2.0), PaperBackground(CaptureParams(dark_level=dark_level))
+        recall, noise = [], []
+        for i, m, labels in run(det, room, walker, range(90), gain_at=dim):
+            if 35 <= i < 45:
+                noise.append(m.mask.mean())
+            if i >= 50:
+                recall.append((m.mask & (labels > 0)).sum() / (labels > 0).sum())
+        assert max(noise) < 0.001
+        assert (np.mean(recall) >= 0.6) if seen else (np.mean(recall) < 0.2), (dark_level, np.mean(recall), det.threshold)

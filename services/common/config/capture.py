@@ -12,6 +12,10 @@ class CaptureParams(Model):
     alpha: float = Field(0.2, ge=0.0, le=1.0, description="Background blend weight of the old background (paper eq. 3).")
     beta_s: float = Field(240.0, gt=0.0, description="Background update interval in seconds (paper: 4 min).")
     diff_threshold: int = Field(25, ge=1, le=255, description="Grey-level difference for a pixel to count as motion.")
+    dark_level: float = Field(
+        0.0, ge=0.0, le=255.0, description="Dark threshold (opt-in; 60 when on): in a room darker than this mean grey level (measured when the background is learnt), the motion threshold is diff_threshold scaled down with the light (a person is dimmer too), but never under noise_sigmas times the sensor noise. 0 (default): always diff_threshold, as its benchmark (docs/TRACKER.md) tracked more of the night but with a larger error."
+    )
+    noise_sigmas: float = Field(4.0, gt=0.0, description="In the dark, the motion threshold stays at least this many times the sensor noise (measured from two bootstrap samples).")
     min_blob_px: int = Field(4, ge=0, description="Connected motion blobs smaller than this are noise.")
     lighting_change_fraction: float = Field(
         0.5, gt=0.0, le=1.0, description="If more than this fraction of the frame changes at once, treat it as a lighting change and re-learn the background."
