@@ -13,7 +13,7 @@ class CaptureParams(Model):
     beta_s: float = Field(240.0, gt=0.0, description="Background update interval in seconds (paper: 4 min).")
     diff_threshold: int = Field(25, ge=1, le=255, description="Grey-level difference for a pixel to count as motion.")
     dark_level: float = Field(
-        0.0, ge=0.0, le=255.0, description="Dark threshold (opt-in; 60 when on): in a room darker than this mean grey level (measured when the background is learnt), the motion threshold is diff_threshold scaled down with the light (a person is dimmer too), but never under noise_sigmas times the sensor noise. 0 (default): always diff_threshold, as its benchmark (docs/TRACKER.md) tracked more of the night but with a larger error."
+        60.0, ge=0.0, le=255.0, description="In a room darker than this mean grey level (measured when the background is learnt), the motion threshold is diff_threshold scaled down with the light (a person is dimmer too), but never under noise_sigmas times the sensor noise. 0: always diff_threshold."
     )
     noise_sigmas: float = Field(4.0, gt=0.0, description="In the dark, the motion threshold stays at least this many times the sensor noise (measured from two bootstrap samples).")
     min_blob_px: int = Field(4, ge=0, description="Connected motion blobs smaller than this are noise.")
@@ -37,7 +37,7 @@ class CaptureParams(Model):
     max_races: int = Field(6, ge=0, le=16, description="At most this many colour masks per frame (a privacy bound: bits per pixel).")
     hist_min_px: int = Field(8, ge=1, description="A cell's histogram is sent only when it holds at least this many motion pixels.")
     bootstrap_s: float = Field(
-        2.0, ge=0.0, description="At start and after a lighting change, the background is the per-pixel median of frames over this many seconds (0: the first frame, as in the paper)."
+        2.0, ge=0.0, description="At start and after a lighting change, the background is learnt from frames over this many seconds: per pixel, what most of them agree on, leaving out where someone moves in a frame (0: the first frame, as in the paper)."
     )
     ghost_s: float = Field(
         0.0, ge=0.0, description="A motion blob in which nothing has moved (no frame difference) for this long is absorbed into the background at once instead of at the next beta update: the ghost a person leaves where they stood when the background was learned. Pixels protected by protect_tracked stay. 0 (default): only the paper's updates (a still person who is absorbed early would leave a ghost when they get up)."
