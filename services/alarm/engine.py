@@ -97,7 +97,7 @@ class AlarmEngine:
                 w = rs.watches[tr.id]
             elif w.detector.update(t, tr.x, tr.y, tr.z):
                 w.last_t = t
-            out += self._lose(rs, room, t, w)
+            out += self._lose(rs, room, t, w, died=True)
         out += self._room_timers(rs, room, t)
         return out
 
@@ -258,8 +258,8 @@ class AlarmEngine:
         w.fall = a.alarm_id
         return a.snapshot(t)
 
-    def _lose(self, rs: RoomState, room: str, t: float, w: TrackWatch) -> list[AlarmChange]:
-        """A track died (or went silent): a person lost near the floor keeps (or gets) a fall alarm."""
+    def _lose(self, rs: RoomState, room: str, t: float, w: TrackWatch, died: bool) -> list[AlarmChange]:
+        """A track died (``died``: the tracker said so) or went silent: a person lost near the floor keeps (or gets) a fall alarm."""
         rs.watches.pop(w.track_id, None)
         det = w.detector
         x, y, _ = det.position
@@ -268,6 +268,11 @@ class AlarmEngine:
             if alarm.state == "suspected" and rs.zones.door(x, y) and t - alarm.started <= DOOR_LEFT_S:
                 # a race drops fast as its person passes the doorway and is lost: they left
                 return [self._close(alarm.alarm_id, t, "cancelled", "left through the door")]
+            if died and alarm.state == "suspected" and w.age_s < self.rule.lost_min_age_s:
+                # low within seconds of its birth and dead: a race on a ghost (where someone stood
+                # while the background was learnt), nobody; a fallen person is found again.  Not
+                # when the tracker goes silent: that says nothing about the person
+                return [self._close(alarm.alarm_id, t, "cancelled", "a track of a few seconds, lost: nobody")]
             if not self._hand_over(rs, t, w, alarm):
                 alarm.lost_at = t
             return []
@@ -298,7 +303,7 @@ class AlarmEngine:
     def _room_timers(self, rs: RoomState, room: str, t: float) -> list[AlarmChange]:
         out: list[AlarmChange] = []
         for w in [w for w in rs.watches.values() if t - w.last_t > self.rule.track_timeout_s]:
-            out += self._lose(rs, room, t, w)
+            out += self._lose(rs, room, t, w, died=False)
         for a in [a for a in self.alarms.values() if a.room == room and a.kind == "fall" and a.state == "suspected"]:
             if t - a.started >= self.rule.dwell_s:
                 where = " (track lost there)" if a.lost_at is not None else ""

@@ -129,6 +129,18 @@ def test_a_track_of_a_few_seconds_lost_on_its_way_down_raises_nothing(engine):
     assert states(run(engine, frames)) == ["suspected", "confirmed"]
 
 
+def test_a_track_of_a_few_seconds_that_went_low_and_is_lost_cancels_its_suspected_fall(engine):
+    # cross-3: a race born on the ghost of two people crossing while the background was learnt
+    # sank to 0.2 m within a second and died 2 s later; its lost-while-low alarm was confirmed
+    frames = stream([Person(1, MID, fall(at=0.3, takes=0.5), dies=3.0)], until=70.0)
+    changes = run(engine, frames)
+    assert states(changes) == ["suspected", "cancelled"]
+    assert "few seconds" in changes[-1].reason
+    # a fallen person followed for longer keeps the alarm when lost (as above)
+    frames = stream([Person(2, MID, fall(at=3.0, takes=0.5), dies=6.0)], until=70.0)
+    assert states(run(engine, frames)) == ["suspected", "confirmed"]
+
+
 def test_a_track_lost_in_a_door_zone_on_its_way_down_left_the_room():
     door = {"id": "hall", "kind": "door", "min": [MID[0] - 0.5, MID[1] - 0.5], "max": [MID[0] + 0.5, MID[1] + 0.5]}
     site = make_site(zones={"living": [door]}, dwell_s=20.0)

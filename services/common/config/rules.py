@@ -28,7 +28,8 @@ class FallRule(Model):
     hysteresis_m: float = Field(0.15, ge=0.0, description="A track must rise this far above the threshold to count as up again.")
     getup_s: float = Field(2.0, ge=0.0, description="Time above threshold + hysteresis needed to cancel or resolve.")
     lost_min_age_s: float = Field(4.0, ge=0.0, description="A track lost on its way down (not yet low) opens a fall alarm only if it was followed for at "
-                                  "least this long (a race born on a ghost lives a few seconds and sinks as the ghost heals).")
+                                  "least this long (a race born on a ghost lives a few seconds and sinks as the ghost heals); a suspected fall "
+                                  "whose track the tracker reports dead younger than this is cancelled (a race on a ghost went low and died; not when the tracker goes silent).")
     lost_track_hold_s: float = Field(600.0, ge=0.0, description="A track lost while low keeps waiting this long for the person to reappear nearby "
                                      "(a new track born there that stands up cancels or resolves the alarm); the alarm itself stays open "
                                      "until the person is seen up or a carer closes it.")
