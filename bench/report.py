@@ -359,7 +359,7 @@ histograms, 1 colour mask + ROI histogram, `Masks.from_frame` + `encode`, at pro
 resolutions from 160x120 to 640x480 (the 320x240 renders resized: larger sizes carry upscaled
 detail). Camera sources: MJPG video files at a camera's native size, decoded and resized to a
 processing size 320 wide at the camera's aspect ratio (16:9 → 320x180). The largest single
-frame time is the one-off background learnt from the 9 bootstrap frames at 4 s; the timed statistics start
+frame time is the one-off median of the 9 bootstrap frames at 4 s; the timed statistics start
 after the bootstrap. Standalone: `.venv/bin/python bench/bench_capture.py --frames 300`."""
     cmd = ".venv/bin/python bench/run.py --quick --only capture"
     bad = failure(rec, cmd)

@@ -25,13 +25,13 @@ Two refinements of the paper, both measured in tests/capture/test_background.py:
 Start-up: a background taken from the first frame would hold whoever is in view and show
 their ghost until the first update, ``beta`` later.  So for the first ``bootstrap_s`` seconds
 (and again after a lighting change) the model keeps ``BOOTSTRAP_SAMPLES`` evenly spaced frames
-and then takes, per pixel, what most of them agree on where nothing moved in them
-(``_consensus``) as the background: someone who moves drops out, even two people crossing in
-the middle; someone who stays still the whole time is absorbed, as in the paper.
+and then takes their per-pixel median as the background: someone who moves is in fewer than
+half of them and drops out; someone who stays still the whole time is absorbed, as in the paper.
 
-In the dark a person's contrast with the room falls with the light: in a room darker than
-``dark_level`` the threshold scales down with the brightness, to no less than ``noise_sigmas``
-times the sensor noise, both measured when the background is learnt (``_dark_threshold``).
+In the dark a person's contrast with the room falls with the light: with ``dark_level`` on
+(opt-in), in a room darker than it the threshold scales down with the brightness, to no less
+than ``noise_sigmas`` times the sensor noise, both measured when the background is learnt
+(``_dark_threshold``).
 
 Lighting: when more than ``lighting_change_fraction`` of the pixels differ from the background,
 or the mean brightness jumps by more than ``lighting_gain_change`` (lights on/off, auto
@@ -60,7 +60,7 @@ from services.common.config.capture import CaptureParams
 _KERNEL = np.ones((3, 3), np.uint8)
 BOOTSTRAP_SAMPLES = 9
 LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
-ARRIVAL_ROOM_AROUND = 0.7  # ... and the first sample agrees with the learnt background on this share of the 3 px round it
+ARRIVAL_ROOM_AROUND = 0.7  # ... and the first sample agrees with the median on this share of the 3 px round it
 ARRIVAL_EDGE_RATIO = 1.0  # ... and someone came there when its outline is this much more an edge of the frame than of it
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
@@ -101,7 +101,6 @@ class PaperBackground(MotionDetector):
         self.previous: np.ndarray | None = None
         self.last_update = 0.0
         self._samples: list[np.ndarray] | None = None
-        self._sample_moves: list[np.ndarray] = []  # per sample: where something moved in it (it does not vote there)
         self.threshold = params.diff_threshold  # in use: lower in the dark (``_dark_threshold``)
         self._next_sample = 0.0
         self.updates = 0
@@ -137,33 +136,29 @@ class PaperBackground(MotionDetector):
         self.previous = image.copy()
         self.last_update = t
         self._samples = [image.copy()] if self.p.bootstrap_s > 0 else None
-        self._sample_moves = []
         self.threshold = self.p.diff_threshold
         self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
 
     def _bootstrap(self, image: np.ndarray, t: float, mask: np.ndarray, frame_moving: np.ndarray) -> None:
-        """Collect samples and where something moves in each; at the end the background is their consensus (no one in it).
+        """Collect samples; at the end the background is their per-pixel median (no one in it).
 
         Meanwhile each sample replaces the background wherever nothing moves right now, so the
         ghost of someone who was in the first frame lasts one sample period, not the whole bootstrap.
         """
-        if len(self._sample_moves) < len(self._samples):  # the first sample: what moves between it and the next frame
-            self._sample_moves.append(_moving_blobs(mask, frame_moving).view(bool))
         if t < self._next_sample:
             return
         self._samples.append(image.copy())
-        self._sample_moves.append(_moving_blobs(mask, frame_moving).view(bool))
         new = image.copy()
         self._keep_moving(new, self.background, mask, frame_moving)
         self.background = new
         self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
         if len(self._samples) >= BOOTSTRAP_SAMPLES:
             self.threshold = self._dark_threshold(self._samples)
-            learnt = self._consensus(self._samples, self._sample_moves)
-            standing = self._still_arrivals(image, learnt, self._samples)
-            np.copyto(learnt, self._samples[0], where=standing[:, :, None] if learnt.ndim == 3 else standing)
-            self.background = learnt
-            self._sample_moves = []
+            stack = np.stack(self._samples)
+            median = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
+            standing = self._still_arrivals(image, median, self._samples)
+            np.copyto(median, self._samples[0], where=standing[:, :, None] if median.ndim == 3 else standing)
+            self.background = median
             self._samples = None
             self.last_update = t
             self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool) & ~standing
@@ -183,60 +178,23 @@ class PaperBackground(MotionDetector):
         scaled = self.p.diff_threshold * level / self.p.dark_level
         return int(round(min(self.p.diff_threshold, max(self.p.noise_sigmas * sigma, scaled))))
 
-    def _consensus(self, samples: list[np.ndarray], moves: list[np.ndarray]) -> np.ndarray:
-        """Per pixel, the value the most samples agree on (within the threshold), averaged over them.
+    def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
+        """(H, W) bool: what the bootstrap's median took in that is someone who came and stood still.
 
-        Not the plain median: where two people walk across the middle of the room while the
-        background is learnt, each pixel there shows one of them in some samples and the other
-        in others; together they cover it in most samples and the median is a mix of their
-        clothes (a ghost of the crossing, seen by every camera, on which a phantom race lives).
-        The room is the same in every sample that shows it, a walker's pixel changes from one
-        sample to the next, so the largest set of agreeing samples is the room.  And a sample
-        does not vote where someone moved in it (``moves``: every blob of its motion mask with a
-        frame difference, whole, as in ``_keep_moving``), so someone who walked in the first
-        second and then stood still is not half taken in, nor the uniform shirt of someone
-        walking straight at a camera, the same in many samples.  Where something moved in every
-        sample, all vote.  Someone who stood still all along agrees with themselves and is
-        taken in, as with the median.
-        """
-        valid = ~np.stack(moves)
-        valid[:, ~valid.any(axis=0)] = True
-        votes = np.zeros(valid.shape, np.int16)
-        for i in range(len(samples)):
-            for j in range(i + 1, len(samples)):
-                same = (1 - self._moving(samples[i], samples[j])).view(bool)
-                votes[i] += same & valid[j]
-                votes[j] += same & valid[i]
-        votes[~valid] = -1
-        stack = np.stack(samples)
-        best = votes.argmax(axis=0)
-        chosen = np.take_along_axis(stack, best[None, :, :, None] if stack.ndim == 4 else best[None], axis=0)[0]
-        total = np.zeros(chosen.shape, np.float32)
-        count = np.zeros(chosen.shape[:2], np.float32)
-        for sample, ok in zip(samples, valid):
-            same = ((1 - self._moving(sample, chosen)).view(bool) & ok).view(np.uint8)
-            cv2.add(total, sample.astype(np.float32), dst=total, mask=same)
-            count += same
-        count = count[:, :, None] if chosen.ndim == 3 else count
-        return np.rint(total / np.maximum(count, 1)).astype(chosen.dtype)
-
-    def _still_arrivals(self, image: np.ndarray, learnt: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
-        """(H, W) bool: what the bootstrap's learnt background took in that is someone who came and stood still.
-
-        The learnt background (``_consensus``) holds whoever stood still for most of the samples,
-        as if they were the room.  Where the first two samples agree, the learnt background
-        differs from them and the frame still shows it, either someone came and stays (the first
-        samples show the room) or someone stood there at first and went (the learnt background
-        shows the room).  Their outline tells which (``_someone_there``).  Those pixels get the
-        first sample, so the person shows, if the first sample agrees with the learnt background
-        round them (the inside of someone's shirt who walked on is steady and has no edge; the
-        rest of them is round it).  A wrong call shows a ghost, which heals as ghosts do.
+        The median of the samples holds whoever stood still for most of them, as if they were the
+        room.  Where the first two samples agree, the median differs from them and the frame
+        still shows the median, either someone came and stays (the first samples show the room)
+        or someone stood there at first and went (the median shows the room).  Their outline
+        tells which (``_someone_there``).  Those pixels get the first sample, so the person
+        shows, if the first sample agrees with the median round them (the inside of someone's
+        shirt who walked on is steady and has no edge; the rest of them is round it).  A wrong
+        call shows a ghost, which heals as ghosts do.
         """
         if self.p.ghost_edge_ratio <= 0:
             return np.zeros(image.shape[:2], bool)
         first = samples[0]
         steady = 1 - self._moving(samples[1], first)
-        came = self._moving(learnt, first) & self._moving(image, first) & (1 - self._moving(image, learnt))
+        came = self._moving(median, first) & self._moving(image, first) & (1 - self._moving(image, median))
         wins = _someone_there(came & steady, image, first).view(np.uint8)
         # ... and the first sample shows the room round them (not the rest of someone who walked on)
         n, labels = cv2.connectedComponents(wins, connectivity=8)
@@ -244,7 +202,7 @@ class PaperBackground(MotionDetector):
             return wins.view(bool)
         ring = cv2.dilate(labels.astype(np.uint16), np.ones((7, 7), np.uint8))
         ring[wins.view(bool)] = 0
-        agrees = (1 - self._moving(first, learnt)).view(bool)
+        agrees = (1 - self._moving(first, median)).view(bool)
         total = np.bincount(ring.ravel(), minlength=n)
         room = np.bincount(ring[agrees], minlength=n)
         keep = room >= ARRIVAL_ROOM_AROUND * np.maximum(total, 1)
@@ -460,22 +418,16 @@ class PaperBackground(MotionDetector):
         stamping its inside into the background would leave a ghost.  A blob without any frame
         difference (someone still, or the ghost of someone gone) is not kept.
         """
-        keep = _moving_blobs(mask, frame_moving)
+        keep = cv2.dilate(frame_moving, _KERNEL, iterations=2)  # 0/1
+        n, labels = cv2.connectedComponents(mask, connectivity=8)
+        if n > 1:
+            hit = np.bincount(labels[frame_moving.view(bool)], minlength=n) > 0
+            hit[0] = False
+            keep |= hit[labels].view(np.uint8)
         if protect is not None:
             keep |= np.asarray(protect, dtype=bool).view(np.uint8)
         where = keep.view(bool)
         np.copyto(target, old, where=where[:, :, None] if target.ndim == 3 else where)
-
-
-def _moving_blobs(mask: np.ndarray, frame_moving: np.ndarray) -> np.ndarray:
-    """(H, W) uint8 0/1: what moves right now: the frame difference (dilated) and every motion blob it touches, whole."""
-    keep = cv2.dilate(frame_moving, _KERNEL, iterations=2)  # 0/1
-    n, labels = cv2.connectedComponents(mask, connectivity=8)
-    if n > 1:
-        hit = np.bincount(labels[frame_moving.view(bool)], minlength=n) > 0
-        hit[0] = False
-        keep |= hit[labels].view(np.uint8)
-    return keep
 
 
 def relit(old: np.ndarray, new: np.ndarray) -> np.ndarray:

@@ -275,12 +275,12 @@ def test_a_tracked_persons_silhouette_is_kept_out_of_the_update_but_the_rest_of_
     assert np.abs(det.background[around].astype(int) - drifted[around].astype(int)).mean() < 3.0  # updated around them
 
 
-def test_a_person_in_a_dark_room_is_seen_and_the_dark_room_has_no_motion():
-    """In the dark the threshold scales down with the light, to no less than 4 times the noise.
-    With dark_level 0 (diff_threshold always), the person is lost in the dark."""
+def test_with_the_dark_threshold_a_person_in_a_dark_room_is_seen_and_the_dark_room_has_no_motion():
+    """dark_level on: in the dark the threshold scales down with the light, to no less than 4
+    times the noise.  Off (the default), the person is lost in the dark."""
     dim = lambda i: 0.15  # noqa: E731
     walker = lambda i: [Person(x=60 + 2.0 * i, y=215)] if i >= 45 else []  # noqa: E731
-    assert CaptureParams().dark_level == 60.0
+    assert CaptureParams().dark_level == 0.0
     for dark_level, seen in ((60.0, True), (0.0, False)):
         room, det = Room(noise=2.0), PaperBackground(CaptureParams(dark_level=dark_level))
         recall, noise = [], []
@@ -291,18 +291,3 @@ def test_a_person_in_a_dark_room_is_seen_and_the_dark_room_has_no_motion():
                 recall.append((m.mask & (labels > 0)).sum() / (labels > 0).sum())
         assert max(noise) < 0.001
         assert (np.mean(recall) >= 0.6) if seen else (np.mean(recall) < 0.2), (dark_level, np.mean(recall), det.threshold)
-
-
-def test_someone_who_walks_over_their_spot_and_stands_still_late_in_the_bootstrap_leaves_no_ghost():
-    """The median would take her in: she covers her spot in most samples, walking over it first.
-    Samples in which she moves do not vote, and the room was seen still there for longer."""
-    room, det = Room(), PaperBackground(CaptureParams(bootstrap_s=2.0))
-    stop, leave = 23, 60
-
-    def anna(i):
-        x = 5 + 3 * min(i, stop) + 6 * max(0, i - leave)
-        return [Person(x=x, y=215)] if x < 330 else []
-
-    spot = Room().render([Person(x=5 + 3 * stop, y=215)])[1] > 0
-    ghost = [(m.mask & spot).sum() / spot.sum() for i, m, _ in run(det, room, anna, range(110)) if i >= 100]
-    assert max(ghost) < 0.02

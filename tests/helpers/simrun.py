@@ -27,9 +27,8 @@ class SimRun:
 
 def run_scenario(name: str, duration_s: float | None = None, seed: int = 0, alarms: bool = False, tracker: dict | None = None,
                  rules: dict | None = None, room: dict | None = None, capture: dict | None = None, start_s: float = 0.0,
-                 warmup_s: float = 2.0, cameras_override: dict | None = None, each=None) -> SimRun:
-    """cameras_override: camera id -> Camera, calibrations the tracker uses instead of the true ones;
-    each: called as each(t, pipeline) after every step (to look at the cores' state)."""
+                 warmup_s: float = 2.0, cameras_override: dict | None = None) -> SimRun:
+    """cameras_override: camera id -> Camera, calibrations the tracker uses instead of the true ones."""
     sim = Simulation(name, seed=seed)
     site = site_for_simulation(sim, tracker=tracker, rules=rules, room=room, cameras_override=cameras_override)
     if capture:
@@ -47,6 +46,4 @@ def run_scenario(name: str, duration_s: float | None = None, seed: int = 0, alar
         run.steps.append((t, tracks, truth))
         run.alarms += [a.to_json() for a in res.alarms]
         run.evaluator.add(t, tracks, truth)
-        if each is not None:
-            each(t, pipe)
     return run

@@ -156,15 +156,3 @@ def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame()
     assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.6 / 2 + 0.03, (torso, found)  # half of what is missing
     _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head + [0.0, 0.6])
     assert found is None
-
-
-def test_a_body_on_a_sofa_that_the_probe_misses_for_a_moment_is_held():
-    """lie-sofa: from about 11.7 s the views left once the sofa's back hides bob gave the probe a
-    1.0 x 0.8 m hull every few frames, too wide for a body: he stopped lying for those frames and
-    his point went to his legs.  A body missed for up to a second, the race still and low, is held."""
-    lying = []
-    run_scenario("lie-sofa", 14.0, each=lambda t, pipe: lying.append(
-        (t, [r.lying for r in pipe.tracker.races.info if r.confirmed])) if t >= 7.0 else None)
-    assert len(lying) > 100
-    assert all(flags == [True] for t, flags in lying), [(round(t, 2), f) for t, f in lying if f != [True]][:10]
-

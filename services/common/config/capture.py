@@ -13,7 +13,7 @@ class CaptureParams(Model):
     beta_s: float = Field(240.0, gt=0.0, description="Background update interval in seconds (paper: 4 min).")
     diff_threshold: int = Field(25, ge=1, le=255, description="Grey-level difference for a pixel to count as motion.")
     dark_level: float = Field(
-        60.0, ge=0.0, le=255.0, description="In a room darker than this mean grey level (measured when the background is learnt), the motion threshold is diff_threshold scaled down with the light (a person is dimmer too), but never under noise_sigmas times the sensor noise. 0: always diff_threshold."
+        0.0, ge=0.0, le=255.0, description="Dark threshold (opt-in; 60 when on): in a room darker than this mean grey level (measured when the background is learnt), the motion threshold is diff_threshold scaled down with the light (a person is dimmer too), but never under noise_sigmas times the sensor noise. 0 (default): always diff_threshold, as its benchmark (docs/TRACKER.md) tracked more of the night but with a larger error."
     )
     noise_sigmas: float = Field(4.0, gt=0.0, description="In the dark, the motion threshold stays at least this many times the sensor noise (measured from two bootstrap samples).")
     min_blob_px: int = Field(4, ge=0, description="Connected motion blobs smaller than this are noise.")
@@ -37,7 +37,7 @@ class CaptureParams(Model):
     max_races: int = Field(6, ge=0, le=16, description="At most this many colour masks per frame (a privacy bound: bits per pixel).")
     hist_min_px: int = Field(8, ge=1, description="A cell's histogram is sent only when it holds at least this many motion pixels.")
     bootstrap_s: float = Field(
-        2.0, ge=0.0, description="At start and after a lighting change, the background is learnt from frames over this many seconds: per pixel, what most of them agree on, leaving out where someone moves in a frame (0: the first frame, as in the paper)."
+        2.0, ge=0.0, description="At start and after a lighting change, the background is the per-pixel median of frames over this many seconds (0: the first frame, as in the paper)."
     )
     ghost_s: float = Field(
         0.0, ge=0.0, description="A motion blob in which nothing has moved (no frame difference) for this long is absorbed into the background at once instead of at the next beta update: the ghost a person leaves where they stood when the background was learned. Pixels protected by protect_tracked stay. 0 (default): only the paper's updates (a still person who is absorbed early would leave a ghost when they get up)."
@@ -46,6 +46,6 @@ class CaptureParams(Model):
         1.0, ge=0.0, description="Within 10 s of learning the background, what already differed from it then (someone near a camera while it learned) is absorbed after this long without change. 0: off."
     )
     ghost_edge_ratio: float = Field(
-        0.0, ge=0.0, description="Outline ghosts (opt-in; 2.0 when on): a still motion blob (no frame difference for learned_ghost_s, at least 1 s) whose outline is this many times more an edge of the background than of the frame is a ghost (what the background holds of someone who has gone) and is absorbed at once, even under a race that has not walked (not under one that has: a person); and someone who stood still while a background was learnt (start-up, lights back on) is told from a ghost by their outline and shows. 0 (default): off; its benchmark (docs/BENCHMARKS.md, docs/TRACKER.md) is mixed and needs more seeds."
+        0.0, ge=0.0, description="Outline ghosts (opt-in; 2.0 when on): a still motion blob (no frame difference for learned_ghost_s, at least 1 s) whose outline is this many times more an edge of the background than of the frame is a ghost (what the background holds of someone who has gone) and is absorbed at once, even under a race that has not walked (not under one that has: a person); and someone who stood still while a background was learnt (start-up, lights back on) is told from a ghost by their outline and shows. 0 (default): off, as its benchmark (docs/BENCHMARKS.md) cost identity switches when three people cross."
     )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")
