@@ -170,8 +170,10 @@ class PaperBackground(MotionDetector):
         """The motion threshold for this light: ``diff_threshold`` scaled down with the brightness
         under ``dark_level`` (someone's contrast with the room falls with the light), but never
         under ``noise_sigmas`` times the sensor noise (from the last two samples)."""
+        if self.p.dark_level <= 0:  # off (the default)
+            return self.p.diff_threshold
         level = float(np.mean(samples[-1]))
-        if self.p.dark_level <= 0 or level >= self.p.dark_level:
+        if level >= self.p.dark_level:
             return self.p.diff_threshold
         d = cv2.absdiff(samples[-1], samples[-2])
         sigma = float(np.median(d)) / 0.954 + 0.5  # median |a - b| of two noisy frames = 0.954 sigma (+ rounding)
