@@ -32,11 +32,11 @@ def cell_histogram(frames: list[MaskFrame | None], uv: np.ndarray, seen: np.ndar
     return total
 
 
-def race_histogram(frames: list[MaskFrame | None], race: int) -> np.ndarray:
-    """Sum over cameras of the ROI histograms capture computed for this race."""
+def race_histogram(frames: list[MaskFrame | None], race: int, views: np.ndarray | None = None) -> np.ndarray:
+    """Sum over cameras (those of ``views``, (C,) bool, when given) of the ROI histograms capture computed for this race."""
     total = np.zeros(HIST_LEN)
-    for frame in frames:
-        if frame is not None and race in frame.race_hist:
+    for c, frame in enumerate(frames):
+        if frame is not None and race in frame.race_hist and (views is None or views[c]):
             total += frame.race_hist[race]
     return total
 
@@ -47,6 +47,20 @@ def learn(hist: np.ndarray, bin_fraction: float, min_samples: int = 40) -> list[
         return None
     boxes = hsv.boxes_from_hist(hist, bin_fraction=bin_fraction)
     return boxes or None
+
+
+def overlapping(boxes: list[list[tuple[int, int, int, int] | None]]) -> np.ndarray:
+    """(C, R) bool: per camera, the races whose box (``boxes[c][r]``, None: not in view) meets another race's."""
+    C, R = len(boxes), len(boxes[0]) if boxes else 0
+    out = np.zeros((C, R), bool)
+    if R < 2:
+        return out
+    for c, row in enumerate(boxes):  # the cameras, not races: the test is vectorised over race pairs
+        b = np.array([(np.nan,) * 4 if x is None else x for x in row], float)
+        meets = (b[:, None, 0] < b[None, :, 2]) & (b[None, :, 0] < b[:, None, 2]) & (b[:, None, 1] < b[None, :, 3]) & (b[None, :, 1] < b[:, None, 3])
+        np.fill_diagonal(meets, False)
+        out[c] = meets.any(axis=1)
+    return out
 
 
 def roi(uv: np.ndarray, seen: np.ndarray, fitness: np.ndarray, sizes: np.ndarray, pad: int = 4,

@@ -317,6 +317,7 @@ class TrackerCore:
         if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
         people = self._person_boxes()
+        crowded = colour.overlapping(people)  # (C, R): views where another race's person overlaps
         for r, info in enumerate(races.info[:R]):
             a = 1.0 if info.top is None or self._dt_step <= 0 else min(1.0, self._dt_step / max(self.p.top_smoothing_s, 1e-6))
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
@@ -346,7 +347,7 @@ class TrackerCore:
                 info.sat_since = t if info.sat_since is None else info.sat_since
                 info.sat, info.sat_t = races.position[r, :2].copy(), t
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
-            self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r])
+            self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r], ~crowded[:, r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
 
     def _probe_centres(self, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -574,7 +575,11 @@ class TrackerCore:
         end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
         return np.maximum(end - 1, start) * step + step / 2
 
-    def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray) -> None:
+    def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray, alone: np.ndarray) -> None:
+        """Learn the race's colour model once it is seen, then re-learn it every ``colour_relearn_s``
+        from the views where it is ``alone`` ((C,) bool: no other race's person overlaps it there;
+        where people overlap, the ROI holds both, and a model learnt there takes the other's colours,
+        after which the race may follow them).  With no such view, re-learning waits for one."""
         p = self.p
         rois = colour.roi(uv, seen, fit, self.rig.size)
         if info.colour is not None:
@@ -594,8 +599,8 @@ class TrackerCore:
             if boxes:
                 info.colour = ColourModel(info.id, boxes)
                 info.colour_learned_at = t
-        elif t - info.colour_learned_at >= p.colour_relearn_s:
-            boxes = colour.learn(colour.race_histogram(self.frames, info.id), p.colour_bin_fraction)
+        elif t - info.colour_learned_at >= p.colour_relearn_s and alone.any():
+            boxes = colour.learn(colour.race_histogram(self.frames, info.id, alone), p.colour_bin_fraction)
             info.colour_learned_at = t
             if boxes:
                 info.colour = ColourModel(info.id, boxes)

@@ -1,6 +1,7 @@
 """Tracker behaviour on short simulated scenes (4 cameras, 320x240): the real capture and
 tracker cores, in process.  The long accuracy runs are benchmarks (bench/bench_tracker.py)."""
 import numpy as np
+import pytest
 
 from helpers.simrun import run_scenario
 
@@ -26,13 +27,28 @@ def test_two_people_crossing_keep_their_identities():
     assert s["longest_false_track_s"] < 2.0
 
 
-def test_a_person_entering_is_tracked_within_one_second():
-    run = run_scenario("cross-3", 8)
+@pytest.fixture(scope="module")
+def cross3():
+    """cross-3's first 12 s: bob and anna cross at 2 s, carla enters at 3 s and walks through bob at 7 s."""
+    return run_scenario("cross-3", 12)
+
+
+def test_a_person_entering_is_tracked_within_one_second(cross3):
+    run = cross3
     entered = next(e.t for e in run.sim.events() if e.kind == "entered" and e.person == "carla")
     first = next(t for t, tracks, truth in run.steps
                  if t >= entered and any(p["id"] == "carla" and p["in_room"] for p in truth)
                  and any(np.linalg.norm(np.subtract([tr["x"], tr["y"]], next(p["torso"][:2] for p in truth if p["id"] == "carla"))) < 0.5 for tr in tracks))
     assert first - entered <= 1.0
+
+
+def test_three_people_meeting_keep_their_identities(cross3):
+    """At 7 s carla walks right through bob (their torsos 5 cm apart): her race's colour must not
+    be re-learned from the views where his person overlaps hers, or it takes his yellow shirt and
+    follows him when they part (her race merged into his and she got a new one)."""
+    s = cross3.summary
+    assert s["identity_switches"] == {"anna": 0, "bob": 0, "carla": 0}, s
+    assert min(s["tracked_fraction"].values()) >= 0.95, s
 
 
 def test_a_track_ends_within_three_seconds_of_its_person_leaving():
