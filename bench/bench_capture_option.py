@@ -1,13 +1,13 @@
 """The quick accuracy windows with capture parameters changed, beside the defaults.
 
-    .venv/bin/python bench/bench_capture_option.py '{"ghost_edge_ratio": 2.0}' [--workers 2] [scenario ...]
+    .venv/bin/python bench/bench_capture_option.py '{"ghost_edge_ratio": 0.0}' [--workers 2] [scenario ...]
 
 Each scenario of bench/run.py's quick windows (seed 0) through the pipeline of the accuracy
 benchmark (bench/baselines/common.py Scene: capture -> our tracker), once with the defaults
 (and the scenario's own capture settings) and once with the given parameters on top; prints a
 markdown table of median / p95 error, identity switches, mean tracked and the longest phantom,
 and writes bench/results/capture_option.json for docs/BENCHMARKS.md (bench/report.py).  For
-trying a capture option before it becomes a default.
+trying a capture option before it becomes a default, or a default against its old value.
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def one(job: tuple[str, dict, float]) -> tuple[str, str, dict]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("capture", help='capture parameters as JSON, e.g. \'{"ghost_edge_ratio": 2.0}\'')
+    ap.add_argument("capture", help='capture parameters as JSON, e.g. \'{"ghost_edge_ratio": 0.0}\'')
     ap.add_argument("scenarios", nargs="*", help="default: every quick-window scenario")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seconds", type=float, help="score this many seconds of every scenario instead of its quick window")

@@ -289,14 +289,15 @@ def option_cell(s: dict) -> str:
 
 
 def s_capture_option(rec: dict | None) -> str:
-    head = """Capture's opt-in *outline ghosts* (`ghost_edge_ratio`, docs/TRACKER.md, Known limitations): a
-still blob whose outline is an edge of the background and not of the frame is a ghost and heals
-even under a race that has not walked; someone who stood still while a background was learnt is
-told from a ghost by their outline and shows. Off by default. Each scenario's quick window
-(seed 0) through capture and our tracker, with the defaults and with the option; not part of
-`make bench` (it doubles the accuracy run). Cells: median / p95 3D error (cm) / identity
-switches / mean tracked / longest phantom."""
-    cmd = ".venv/bin/python bench/bench_capture_option.py '{\"ghost_edge_ratio\": 2.0}'"
+    head = """A capture setting beside the defaults, to measure a default before and after it changes: here
+*outline ghosts* off (`ghost_edge_ratio` 0; on, 2.0, by default: a still blob whose outline is
+an edge of the background and not of the frame is a ghost and heals even under a race that has
+not walked; someone who stood still while a background was learnt is told from a ghost by their
+outline and shows; docs/TRACKER.md). Each scenario's quick window (seed 0) through capture and
+our tracker, with the defaults and with the setting; not part of `make bench` (it doubles the
+accuracy run). Cells: median / p95 3D error (cm) / identity switches / mean tracked / longest
+phantom."""
+    cmd = ".venv/bin/python bench/bench_capture_option.py '{\"ghost_edge_ratio\": 0.0}'"
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad

@@ -60,8 +60,7 @@ from services.common.config.capture import CaptureParams
 _KERNEL = np.ones((3, 3), np.uint8)
 BOOTSTRAP_SAMPLES = 9
 LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
-ARRIVAL_ROOM_AROUND = 0.7  # ... and the first sample agrees with the median on this share of the 3 px round it
-ARRIVAL_EDGE_RATIO = 1.0  # ... and someone came there when its outline is this much more an edge of the frame than of it
+ARRIVAL_EDGE_RATIO = 1.0  # someone came and stood still there (or stands there) when its outline is this much more an edge of the frame than of it
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 
@@ -156,9 +155,12 @@ class PaperBackground(MotionDetector):
             self.threshold = self._dark_threshold(self._samples)
             stack = np.stack(self._samples)
             median = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
-            standing = self._still_arrivals(image, median, self._samples)
+            arrived, standing = self._still_arrivals(image, median, self._samples)
             np.copyto(median, self._samples[0], where=standing[:, :, None] if median.ndim == 3 else standing)
             self.background = median
+            # the other arrivals, not shown (the room round them was not clear): what the first
+            # sample had there is remembered, and comes back once it shows again (they went)
+            self._remember(arrived & ~standing, self._samples[0])
             self._samples = None
             self.last_update = t
             self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool) & ~standing
@@ -180,36 +182,32 @@ class PaperBackground(MotionDetector):
         scaled = self.p.diff_threshold * level / self.p.dark_level
         return int(round(min(self.p.diff_threshold, max(self.p.noise_sigmas * sigma, scaled))))
 
-    def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
-        """(H, W) bool: what the bootstrap's median took in that is someone who came and stood still.
+    def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(H, W) bool twice: what the bootstrap's median took in that looks like someone who came
+        and stood still (``arrived``), and of that what is shown at once (``standing``).
 
         The median of the samples holds whoever stood still for most of them, as if they were the
-        room.  Where the first two samples agree, the median differs from them and the frame
-        still shows the median, either someone came and stays (the first samples show the room)
-        or someone stood there at first and went (the median shows the room).  Their outline
-        tells which (``_someone_there``).  Those pixels get the first sample, so the person
-        shows, if the first sample agrees with the median round them (the inside of someone's
-        shirt who walked on is steady and has no edge; the rest of them is round it).  A wrong
-        call shows a ghost, which heals as ghosts do.
+        room.  Where the median differs from the first sample and the frame still shows the
+        median, either someone came and stays (the first sample shows the room) or someone stood
+        there at first and went (the median shows the room).  The outline of each such region,
+        whole, tells which (``_someone_there``: an edge of the frame, someone in front of the
+        room; an edge of the first sample, the one who went).  Where the first two samples also
+        agree (the room, steady, not someone passing), the arrival gets the first sample at once
+        and shows, with outline ghosts on (``ghost_edge_ratio``); with them off, the first sample
+        is remembered there and comes back when it shows again (``_restore_absorbed``: the
+        person went).  A wrong call shows a ghost, which heals as ghosts do.
         """
-        if self.p.ghost_edge_ratio <= 0:
-            return np.zeros(image.shape[:2], bool)
         first = samples[0]
         steady = 1 - self._moving(samples[1], first)
         came = self._moving(median, first) & self._moving(image, first) & (1 - self._moving(image, median))
-        wins = _someone_there(came & steady, image, first).view(np.uint8)
-        # ... and the first sample shows the room round them (not the rest of someone who walked on)
-        n, labels = cv2.connectedComponents(wins, connectivity=8)
-        if n <= 1:
-            return wins.view(bool)
-        ring = cv2.dilate(labels.astype(np.uint16), np.ones((7, 7), np.uint8))
-        ring[wins.view(bool)] = 0
-        agrees = (1 - self._moving(first, median)).view(bool)
-        total = np.bincount(ring.ravel(), minlength=n)
-        room = np.bincount(ring[agrees], minlength=n)
-        keep = room >= ARRIVAL_ROOM_AROUND * np.maximum(total, 1)
-        keep[0] = False
-        return keep[labels]
+        # the outline of the whole region that changed, not of its steady part: someone who came
+        # is partly in the median (where they stood for most samples), and the fragments of them
+        # that are steady have outlines inside them; the first sample of someone who went shows
+        # them, and their whole region's outline is an edge of it, not of the frame
+        arrived = cv2.morphologyEx((_someone_there(came, image, first) & steady.view(bool)).view(np.uint8), cv2.MORPH_OPEN, _KERNEL).view(bool)
+        if self.p.ghost_edge_ratio <= 0:
+            return arrived, np.zeros(image.shape[:2], bool)
+        return arrived, arrived
 
     def _prior_from_library(self, image: np.ndarray) -> None:
         """After a lighting change: what differs from the chosen relit earlier background is remembered with it.

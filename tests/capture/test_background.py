@@ -121,7 +121,7 @@ def test_a_still_blob_is_absorbed_after_ghost_s_unless_protected():
     assert min(cover_kept[i] for i in range(15 + int(4.5 * FPS), 120)) > 0.9
 
 
-OUTLINE = 2.0  # ghost_edge_ratio: outline ghosts on (opt-in)
+OUTLINE = 2.0  # ghost_edge_ratio: outline ghosts on (the default)
 
 
 @pytest.mark.parametrize("outline", [0.0, OUTLINE])

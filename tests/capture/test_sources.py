@@ -105,18 +105,22 @@ def test_colour_models_that_break_the_limits_are_not_applied_and_say_why():
 
 def test_a_tracked_person_standing_still_at_start_up_is_not_healed_away_as_a_ghost():
     """Someone who walks in as the background is learned and then stands still looks, to the
-    camera alone, like a start-up ghost.  The tracker says where its people are (a model with no
-    colour yet, only the person's box): there capture heals nothing, and applies no colour."""
+    camera alone, like a start-up ghost, unless their outline tells (outline ghosts, on by
+    default).  The tracker says where its people are (a model with no colour yet, only the
+    person's box): there capture heals nothing, and applies no colour."""
     room = Room()
     person_px = room.render([Person(x=80, y=215)])[1] > 0
     ys, xs = np.nonzero(person_px)
     told = [ColourModel(7, [], {}, {"cam1": (int(xs.min()) - 5, int(ys.min()) - 5, int(xs.max()) + 6, int(ys.max()) + 6)})]
     at = lambda i: [Person(x=80 - 4 * (28 - i), y=215)] if i < 28 else [Person(x=80, y=215)]  # noqa: E731
-    alone, tracked = CaptureCore(CaptureParams(), "cam1"), CaptureCore(CaptureParams(), "cam1")
+    no_outline = CaptureParams(ghost_edge_ratio=0.0)
+    alone, outline, tracked = CaptureCore(no_outline, "cam1"), CaptureCore(CaptureParams(), "cam1"), CaptureCore(no_outline, "cam1")
     for i in range(int(6 * 15)):
         img = room.render(at(i))[0]
         a = alone.process(img, i / 15, i)
+        o = outline.process(img, i / 15, i)
         b = tracked.process(img, i / 15, i, told if i >= 30 else None)
     assert (a.motion & person_px).mean() / person_px.mean() < 0.1  # healed away: the camera alone cannot tell
+    assert (o.motion & person_px).mean() / person_px.mean() > 0.8  # ... unless by their outline
     assert (b.motion & person_px).mean() / person_px.mean() > 0.8
     assert b.colour == {} and tracked.rejected_models == {}

@@ -162,16 +162,22 @@ def test_two_people_side_by_side_are_two_tracks_again_soon_after_they_part():
         assert len(tracks) == 2, (t, tracks)
 
 
-def test_with_outline_ghosts_someone_who_stood_through_start_up_leaves_no_phantom_when_they_fall():
-    """fall-backward: she stands still while capture learns its background, so it holds her.
-    When she falls, her ghost stays where she stood, and a race found on it protects it: with
-    the default capture a phantom stands there for the rest of the scene.  With outline ghosts
-    on (capture's ghost_edge_ratio) the ghost heals: no phantom over 2 s, and she is one track."""
-    run = run_scenario("fall-backward", 12.0, capture={"ghost_edge_ratio": 2.0})
+@pytest.mark.parametrize("outline", [2.0, 0.0])
+def test_someone_who_stood_through_start_up_leaves_no_phantom_when_they_fall(outline):
+    """fall-backward: she walks in and stands still while capture learns its background, so its
+    median holds her.  When she falls, her ghost stays where she stood, and a race found on it
+    protected it: a phantom stood there for the rest of the scene.  With outline ghosts (the
+    default) her outline shows she came, so she shows from the start; with them off, the room
+    the first sample had behind her is remembered and comes back once she has gone.  Either
+    way: no phantom over 2 s, and she is one track."""
+    run = run_scenario("fall-backward", 12.0, capture={"ghost_edge_ratio": outline})
     s = run.summary
-    assert not run.pipeline.tracker.races.info[0].walked  # born on her legs while she stood: not walked (capture may heal under it)
-    assert s["longest_phantom_s"] < 2.0 and s["tracked_fraction"]["anna"] > 0.95
+    assert s["longest_phantom_s"] < 2.0 and s["tracked_fraction"]["anna"] > 0.95, s
     assert all(len(tracks) == 1 for t, tracks, _ in run.steps if t >= 10.0)
+    if outline:  # shown from the start: followed at her torso while she stands, not on her legs
+        standing = [min(np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], truth[0]["torso"])) for tr in tracks)
+                    for t, tracks, truth in run.steps if 3.0 <= t <= 5.5 and tracks]
+        assert np.median(standing) < 0.15, np.median(standing)
 
 
 def test_a_race_that_walked_tells_capture_so_and_one_that_did_not_does_not():

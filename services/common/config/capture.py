@@ -46,6 +46,6 @@ class CaptureParams(Model):
         1.0, ge=0.0, description="Within 10 s of learning the background, what already differed from it then (someone near a camera while it learned) is absorbed after this long without change. 0: off."
     )
     ghost_edge_ratio: float = Field(
-        0.0, ge=0.0, description="Outline ghosts (opt-in; 2.0 when on): a still motion blob (no frame difference for learned_ghost_s, at least 1 s) whose outline is this many times more an edge of the background than of the frame is a ghost (what the background holds of someone who has gone) and is absorbed at once, even under a race that has not walked (not under one that has: a person); and someone who stood still while a background was learnt (start-up, lights back on) is told from a ghost by their outline and shows. 0 (default): off, as its benchmark (docs/BENCHMARKS.md) cost identity switches when three people cross."
+        2.0, ge=0.0, description="Outline ghosts: a still motion blob (no frame difference for learned_ghost_s, at least 1 s) whose outline is this many times more an edge of the background than of the frame is a ghost (what the background holds of someone who has gone) and is absorbed at once, even under a race that has not walked (not under one that has: a person); and someone who stood still while a background was learnt (start-up, lights back on) is told from a ghost by their outline and shows. 0: off."
     )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")
