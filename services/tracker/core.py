@@ -76,6 +76,8 @@ LYING_RIVAL_RADIUS_M = 0.3  # ... whose feet and legs take the cells this close 
 LYING_SAME_BODY_M = 0.25  # two lying races whose torso points are this close have found one body: they merge at once ...
 LYING_SAME_BOX = 0.7  # ... as do two whose body boxes overlap by this share of the smaller one
 LYING_BODY_MARGIN_M = 0.15  # the body's box reaches this far beyond its cells
+LYING_HOLD_S = 1.0  # a body the probe misses is held where it was found for this long (the race still, low) ...
+LYING_HOLD_RISE_M = 0.1  # ... unless its top has risen this much since (getting up)
 
 
 def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: float, min_length: float = 0.0,
@@ -311,6 +313,14 @@ class TrackerCore:
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         centres, stooped = self._probe_centres(heights, speed) if self.p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         bodies = self._probe_lying(t, heights, speed) if self.p.centre_probe else {}
+        held = set()
+        for r, info in enumerate(races.info[:R]):
+            # a body missed for a moment (a view's hull left out, a hole) is still there: the race has not moved off
+            # and the person is not getting up (the top no higher than when the body was found)
+            if (r not in bodies and info.body is not None and info.body_seen is not None and t - info.body_seen[0] <= LYING_HOLD_S
+                    and speed[r] < LYING_PROBE_SPEED and heights[r] < min(LYING_PROBE_MAX_TOP_M, info.body_seen[2] + LYING_HOLD_RISE_M)):
+                bodies[r] = (info.body_seen[1], info.body, info.head, info.guess, False)
+                held.add(r)
         for r, body in bodies.items():
             centres[r] = body[0]
         found = ~np.isnan(centres).any(axis=1)
@@ -331,7 +341,8 @@ class TrackerCore:
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.stooped = bool(stooped[r])
             info.body = bodies[r][1] if r in bodies else None
-            if r in bodies:  # kept while the body is missed for a frame
+            if r in bodies and r not in held:  # kept while the body is missed for a frame
+                info.body_seen = (t, bodies[r][0], float(heights[r]))
                 info.head, guess, disagrees = bodies[r][2:]
                 info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= LYING_GUESS_FLIP else info.guess_against + 1
                 info.guess = guess

@@ -156,3 +156,16 @@ def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame()
     assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.6 / 2 + 0.03, (torso, found)  # half of what is missing
     _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head + [0.0, 0.6])
     assert found is None
+
+
+def test_a_body_on_a_sofa_that_the_probe_misses_for_a_moment_is_held():
+    """lie-sofa (seed 2): once the sofa's back hides bob from two cameras, the hull from the views
+    left is sometimes too wide for a body (17.6 s, 21.1 s): he stopped lying for that frame and his
+    point jumped 0.7 m to the race's mean on his legs.  A body missed for up to a second, the race
+    still and low, is held where it was found."""
+    run = run_scenario("lie-sofa", 22.0, seed=2)
+    lying = [(t, min(np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], truth[0]["torso"])) for tr in tracks) if tracks else np.inf)
+             for t, tracks, truth in run.steps if t >= 8.0]
+    assert len(lying) > 200
+    worst = max(lying, key=lambda x: x[1])
+    assert worst[1] < 0.3, worst
