@@ -158,8 +158,8 @@ class PaperBackground(MotionDetector):
             arrived, standing = self._still_arrivals(image, median, self._samples)
             np.copyto(median, self._samples[0], where=standing[:, :, None] if median.ndim == 3 else standing)
             self.background = median
-            # the other arrivals, not shown (the room round them was not clear): what the first
-            # sample had there is remembered, and comes back once it shows again (they went)
+            # arrivals not shown (outline ghosts off): what the first sample had there is
+            # remembered, and comes back once it shows again (they went)
             self._remember(arrived & ~standing, self._samples[0])
             self._samples = None
             self.last_update = t
