@@ -52,15 +52,13 @@ def learn(hist: np.ndarray, bin_fraction: float, min_samples: int = 40) -> list[
 def overlapping(boxes: list[list[tuple[int, int, int, int] | None]]) -> np.ndarray:
     """(C, R) bool: per camera, the races whose box (``boxes[c][r]``, None: not in view) meets another race's."""
     C, R = len(boxes), len(boxes[0]) if boxes else 0
-    out = np.zeros((C, R), bool)
     if R < 2:
-        return out
-    for c, row in enumerate(boxes):  # the cameras, not races: the test is vectorised over race pairs
-        b = np.array([(np.nan,) * 4 if x is None else x for x in row], float)
-        meets = (b[:, None, 0] < b[None, :, 2]) & (b[None, :, 0] < b[:, None, 2]) & (b[:, None, 1] < b[None, :, 3]) & (b[None, :, 1] < b[:, None, 3])
-        np.fill_diagonal(meets, False)
-        out[c] = meets.any(axis=1)
-    return out
+        return np.zeros((C, R), bool)
+    b = np.array([[(np.nan,) * 4 if x is None else x for x in row] for row in boxes], float)  # (C, R, 4); nan never meets
+    x0, y0, x1, y1 = (b[:, :, k] for k in range(4))
+    meets = (x0[:, :, None] < x1[:, None, :]) & (x0[:, None, :] < x1[:, :, None]) & (y0[:, :, None] < y1[:, None, :]) & (y0[:, None, :] < y1[:, :, None])
+    meets[:, np.arange(R), np.arange(R)] = False
+    return meets.any(axis=2)
 
 
 def roi(uv: np.ndarray, seen: np.ndarray, fitness: np.ndarray, sizes: np.ndarray, pad: int = 4,
