@@ -155,15 +155,15 @@ class PaperBackground(MotionDetector):
             self.threshold = self._dark_threshold(self._samples)
             stack = np.stack(self._samples)
             median = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
-            arrived, standing = self._still_arrivals(image, median, self._samples)
-            np.copyto(median, self._samples[0], where=standing[:, :, None] if median.ndim == 3 else standing)
+            arrived = self._still_arrivals(image, median, self._samples)
+            shown = arrived if self.p.ghost_edge_ratio > 0 else np.zeros_like(arrived)  # outline ghosts: they show at once
+            np.copyto(median, self._samples[0], where=shown[:, :, None] if median.ndim == 3 else shown)
             self.background = median
-            # arrivals not shown (outline ghosts off): what the first sample had there is
-            # remembered, and comes back once it shows again (they went)
-            self._remember(arrived & ~standing, self._samples[0])
+            # the others: what the first sample had behind them comes back once it shows again (they went)
+            self._remember(arrived & ~shown, self._samples[0])
             self._samples = None
             self.last_update = t
-            self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool) & ~standing
+            self._learned_ghosts = cv2.dilate(self._moving(image, self.background), _KERNEL, iterations=2).view(bool) & ~shown
             if self._after_change:
                 self._after_change = False
                 self._prior_from_library(image)
@@ -182,9 +182,8 @@ class PaperBackground(MotionDetector):
         scaled = self.p.diff_threshold * level / self.p.dark_level
         return int(round(min(self.p.diff_threshold, max(self.p.noise_sigmas * sigma, scaled))))
 
-    def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """(H, W) bool twice: what the bootstrap's median took in that looks like someone who came
-        and stood still (``arrived``), and of that what is shown at once (``standing``).
+    def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
+        """(H, W) bool: what the bootstrap's median took in that is someone who came and stood still.
 
         The median of the samples holds whoever stood still for most of them, as if they were the
         room.  Where the median differs from the first sample and the frame still shows the
@@ -192,10 +191,11 @@ class PaperBackground(MotionDetector):
         there at first and went (the median shows the room).  The outline of each such region,
         whole, tells which (``_someone_there``: an edge of the frame, someone in front of the
         room; an edge of the first sample, the one who went).  Where the first two samples also
-        agree (the room, steady, not someone passing), the arrival gets the first sample at once
-        and shows, with outline ghosts on (``ghost_edge_ratio``); with them off, the first sample
-        is remembered there and comes back when it shows again (``_restore_absorbed``: the
-        person went).  A wrong call shows a ghost, which heals as ghosts do.
+        agree (the room, steady, not someone passing), it is an arrival.  With outline ghosts on
+        (``ghost_edge_ratio``) it gets the first sample at once and shows; with them off, the
+        first sample is remembered there and comes back when it shows again
+        (``_restore_absorbed``: the person went).  A wrong call shows a ghost, which heals as
+        ghosts do.
         """
         first = samples[0]
         steady = 1 - self._moving(samples[1], first)
@@ -204,10 +204,7 @@ class PaperBackground(MotionDetector):
         # is partly in the median (where they stood for most samples), and the fragments of them
         # that are steady have outlines inside them; the first sample of someone who went shows
         # them, and their whole region's outline is an edge of it, not of the frame
-        arrived = cv2.morphologyEx((_someone_there(came, image, first) & steady.view(bool)).view(np.uint8), cv2.MORPH_OPEN, _KERNEL).view(bool)
-        if self.p.ghost_edge_ratio <= 0:
-            return arrived, np.zeros(image.shape[:2], bool)
-        return arrived, arrived
+        return cv2.morphologyEx((_someone_there(came, image, first) & steady.view(bool)).view(np.uint8), cv2.MORPH_OPEN, _KERNEL).view(bool)
 
     def _prior_from_library(self, image: np.ndarray) -> None:
         """After a lighting change: what differs from the chosen relit earlier background is remembered with it.
