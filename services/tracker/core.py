@@ -287,9 +287,10 @@ class TrackerCore:
             if b < p.death_threshold or v < need:
                 if not self._hold:
                     info.low_since = t if info.low_since is None else info.low_since
+                info.unseen_since = t if info.unseen_since is None else info.unseen_since
                 info.good_since = None
             else:
-                info.low_since = None
+                info.low_since = info.unseen_since = None
                 info.good_since = t if info.good_since is None else info.good_since
                 if not info.confirmed and t - info.good_since >= p.confirm_s:
                     info.confirmed = True
@@ -794,7 +795,7 @@ class TrackerCore:
         races = self.races
         best = races.fit.max(axis=1) if len(races) else []
         return [self._track(r, t, races.position[i], races.velocity[i], float(best[i]))
-                for i, r in enumerate(races.info) if r.confirmed]
+                for i, r in enumerate(races.info) if r.confirmed and (r.unseen_since is None or t - r.unseen_since < self.p.unseen_publish_s)]
 
     def colour_models(self) -> list[ColourModel]:
         """The learned models, each with its person boxes; a confirmed race without a colour yet:

@@ -24,6 +24,7 @@ class RaceInfo:
     quality: float = -1.0  # smoothed best fitness (exponential, ~10 iterations); -1 before the first
     colour_rejected: int = 0  # models dropped for matching too much of the room
     low_since: float | None = None  # best fitness under the death threshold since
+    unseen_since: float | None = None  # ... the same, also while the masks are unreliable (a lighting change): no evidence of where the person is
     confirmed: bool = False
     good_since: float | None = None
     cameras: list[str] = field(default_factory=list)

@@ -1,9 +1,14 @@
 """Tracker behaviour on short simulated scenes (4 cameras, 320x240): the real capture and
 tracker cores, in process.  The long accuracy runs are benchmarks (bench/bench_tracker.py)."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 from helpers.simrun import run_scenario
+from services.replay.pipeline import RoomPipeline
+from services.replay.simsite import site_for_simulation
+from services.sim.world import Simulation
 
 
 def test_a_walker_is_followed_within_centimetres():
@@ -65,6 +70,50 @@ def test_losing_one_camera_of_four_keeps_the_track():
     assert s["tracked_fraction"]["anna"] >= 0.97 and s["identity_switches"]["anna"] == 0, s
     during = [tracks for t, tracks, _ in run.steps if 9.0 <= t <= 15.0]
     assert all(len(tr) == 1 and "cam2" not in tr[0]["cameras"] for tr in during)
+
+
+def test_a_track_without_evidence_is_not_published_where_its_person_no_longer_is():
+    """lights-off-on: the lights go off at 10 s while anna walks.  Capture relearns its
+    backgrounds (no camera votes for 2 s), then the dark shows nobody: her race has no evidence
+    until it dies at ~13.8 s.  It used to be published all that time where she had been
+    (up to 85 cm off); now only for ``unseen_publish_s`` (0.2 s) after its evidence ends."""
+    run = run_scenario("lights-off-on", 14.5)
+    off = 10.0
+    err = [(t, np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], truth[0]["torso"])))
+           for t, tracks, truth in run.steps for tr in tracks]
+    assert any(t < off for t, _ in err) and max(e for t, e in err if t < off) < 0.35
+    # the lights take 0.2 s to go off; the masks stop showing her within a frame or two of that
+    late = [(round(t, 2), round(e, 2)) for t, e in err if t >= off + 0.6]
+    assert not late, f"tracks published where anna no longer is, after the lights went off: {late}"
+
+
+def test_a_race_without_evidence_lives_on_unpublished_and_comes_back_with_its_id():
+    """sam sits in the armchair; for 1.5 s every camera's masks say 'settling' (as after a
+    lighting change: nothing to go on).  His track is not published after 0.2 s of that, his race
+    is not killed (nobody dies while masks are unreliable), and once the masks come back the same
+    track is published at him again."""
+    sim = Simulation("sit-armchair-getup", seed=0)
+    site = site_for_simulation(sim)
+    pipe = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False)
+    gap = (8.0, 9.5)
+    seen = []
+    for i in range(int(11 * sim.fps)):
+        t = sim.time(i)
+        masks = {c: pipe.captures[c].process(sim.render(c, i).image, t, i + 1, pipe.models) for c in sim.camera_ids}
+        if gap[0] <= t < gap[1]:
+            masks = {c: dataclasses.replace(m, settling=True) for c, m in masks.items()}
+        out = pipe.tracker.step(t, masks)
+        pipe.models = out.models
+        torso = sim.truth(i).to_dict()["people"][0]["torso"]
+        seen.append((t, [(tr.id, np.linalg.norm(np.subtract([tr.x, tr.y, tr.z], torso))) for tr in out.tracks],
+                     [r.id for r in pipe.tracker.races.info]))
+    before = [tr for t, tr, _ in seen if 7.0 <= t < gap[0]]
+    assert before and all(len(tr) == 1 for tr in before)
+    sid = before[-1][0][0]
+    hidden = [(t, tr, races) for t, tr, races in seen if gap[0] + 0.3 <= t < gap[1]]
+    assert all(not tr and races == [sid] for _, tr, races in hidden), hidden
+    after = [tr for t, tr, _ in seen if t >= gap[1] + 0.5]
+    assert after and all(len(tr) == 1 and tr[0][0] == sid and tr[0][1] < 0.15 for tr in after), after
 
 
 def test_no_phantom_track_in_an_empty_room_with_lighting_drift():

@@ -20,6 +20,7 @@ class TrackerParams(Model):
     death_threshold: float = Field(0.15, ge=0.0, le=1.0, description="Best fitness of a race below this counts towards its death.")
     view_support: float = Field(0.3, ge=0.0, le=1.0, description="A camera supports a race when its eq. 4 value at the race's best individual reaches this.")
     min_views: int = Field(2, ge=1, description="A race supported by fewer cameras than this (of those online) counts towards its death: one view is no 3D evidence.")
+    unseen_publish_s: float = Field(0.2, ge=0.0, description="A race without evidence (best fitness under the death threshold, or masks unreliable) is published this long; after that it lives on unpublished until it dies or is seen again.")
     death_after_s: float = Field(1.5, gt=0.0, description="A race whose best fitness stays under the death threshold this long dies.")
     race_radius_m: float = Field(0.5, gt=0.0, description="Individuals further than this (x-y) from their race's position get no fitness: a race stays on one person.")
     still_motion: float = Field(0.3, ge=0.0, le=1.0, description="A race whose best motion support is below this is still: colour alone carries it.")
