@@ -143,13 +143,18 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
                 held = 1.0 if d[1] < d[0] else -1.0
                 disagrees = held != sign
                 sign = sign if flip else held
+    if kept is not None:  # the cells of the head's end are missed, but where the head is is known: the body reaches it
+        k = float((kept - m) @ axis)
+        lo, hi = (lo, max(hi, k - step / 2)) if sign > 0 else (min(lo, k + step / 2), hi)
+        length, middle = hi - lo + step, 0.5 * (lo + hi)
     # from the head end, and from the feet, as on a body of the person's length: the mean of the two
     # halves the error when the cells of one end are missing (hidden, or not different from the floor)
     torso = m + (middle + sign * (0.5 - torso_fraction) * max(length, min_length)) * axis
     margin = step / 2 + LYING_BODY_MARGIN_M
+    reach = xy if kept is None else np.vstack([xy, kept])
     end = ends[1 if sign > 0 else 0]
     head = (end if kept is None else kept) if known else None
-    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), head, (None if known else end), disagrees
+    return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head, (None if known else end), disagrees
 
 
 @dataclass
@@ -320,7 +325,7 @@ class TrackerCore:
             # and the person is not getting up (the top no higher than when the body was found)
             if (r not in bodies and info.body is not None and info.body_seen is not None and t - info.body_seen[0] <= LYING_HOLD_S
                     and speed[r] < LYING_PROBE_SPEED and heights[r] < min(LYING_PROBE_MAX_TOP_M, info.body_seen[2] + LYING_HOLD_RISE_M)):
-                bodies[r] = (info.body_seen[1], info.body, info.head, info.guess, False)
+                bodies[r] = (info.body_seen[1], info.body, info.head, info.guess, False, info.body_z)
                 held.add(r)
         for r, body in bodies.items():
             centres[r] = body[0]
@@ -342,9 +347,14 @@ class TrackerCore:
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.stooped = bool(stooped[r])
             info.body = bodies[r][1] if r in bodies else None
+            if r in bodies:
+                z = bodies[r][5] if bodies[r][5] is not None else info.top - self.p.lying_torso_depth_m
+                info.body_z = z if info.body_z is None else (1 - a) * info.body_z + a * z
+            else:
+                info.body_z = None
             if r in bodies and r not in held:  # kept while the body is missed for a frame
                 info.body_seen = (t, bodies[r][0], float(heights[r]))
-                info.head, guess, disagrees = bodies[r][2:]
+                info.head, guess, disagrees = bodies[r][2:5]
                 info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= LYING_GUESS_FLIP else info.guess_against + 1
                 info.guess = guess
             standing = info.top >= LYING_STOOD_FRACTION * (info.stature or LYING_DEFAULT_STATURE_M)
@@ -454,7 +464,8 @@ class TrackerCore:
 
     def _probe_lying(self, t: float, tops: np.ndarray, speed: np.ndarray) -> dict[int, tuple]:
         """{race index: what ``_lying_body`` found (torso x-y, body box x0, y0, x1, y1, head end,
-        the profile's guess, whether the profile disagreed)} for each low race whose person lies down.
+        the profile's guess, whether the profile disagreed) and the mean height of the probe points
+        inside the body's hull} for each low race whose person lies down.
 
         The hull of someone lying (on the floor, a bed, a sofa) is a long body in the top
         30 cm of its height; the race's mean sits anywhere along it (the middle of the hull, or
@@ -490,6 +501,9 @@ class TrackerCore:
             ok, _, _ = self._saturated(pts.reshape(P, L * G, 3), probe[todo], rivals[todo], L * LYING_PROBE_MIN_AREA_M2 / step ** 2,
                                        LYING_RIVAL_RADIUS_M, two_hidden=True)
             vol = ok.reshape(P, L, G).sum(axis=1)  # (P, G) levels filled per cell
+            # the middle of the body's hull in height: its top from the views left over a sofa's
+            # back is too high (a wedge over the body), but its lower levels are cut as much
+            z_mid = (pts[..., 2].reshape(P, L * G) * ok).sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
             again = []
             for k, j in enumerate(todo):
                 cells = vol[k] > 0
@@ -510,7 +524,7 @@ class TrackerCore:
                 body = _lying_body(xy, w, step, p.lying_torso_fraction, LYING_LENGTH_OF_STATURE * stature, info.head, stood,
                                    info.guess, info.guess_against >= LYING_GUESS_FLIP, sat)
                 if body is not None:
-                    out[int(probe[j])] = body
+                    out[int(probe[j])] = (*body, float(z_mid[k]))
             todo = np.asarray(again, int)
             if not len(todo):
                 break
@@ -774,8 +788,12 @@ class TrackerCore:
         """Height of the published point (see TrackerParams.position_model)."""
         if self.p.position_model == "mean" or r.top is None:
             return z_mean
-        if r.lying:
-            return max(r.top - self.p.lying_torso_depth_m, LYING_PROBE_MIN_Z_M)
+        if r.lying or r.top < self.p.lying_top_m:  # lying down (a body too short for the probe: partly hidden, or its legs healed into a ghost)
+            # under the hull's top, or at the middle of the body's hull in height: the former is too high over a
+            # sofa (from the views its back leaves the top is a wedge over the body), the latter while the
+            # smoothed top still lags a fall (the probe's levels are over the body): the lower of the two
+            z = r.top - self.p.lying_torso_depth_m
+            return max(z if r.body_z is None else min(z, r.body_z), LYING_PROBE_MIN_Z_M)
         if r.stooped:  # the top is the back, over the torso
             return r.top - self.p.stoop_torso_depth_m
         depth = self.p.head_to_torso_m if r.stature is None else self.p.torso_depth_fraction * r.stature

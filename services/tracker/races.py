@@ -38,6 +38,7 @@ class RaceInfo:
     head: np.ndarray | None = None  # ... and the x-y of its head end (None: only guessed from the profile)
     guess: np.ndarray | None = None  # ... the profile's guess of it, held ...
     guess_against: int = 0  # ... until the profile has disagreed this many frames in a row
+    body_z: float | None = None  # ... the middle of its hull in height (probe points inside it, smoothed as the top)
     body_seen: tuple[float, np.ndarray, float] | None = None  # when the lying probe last found the body, its torso x-y and the top then
     stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
     stood_t: float = -np.inf  # ... and when

@@ -1,11 +1,15 @@
 """People lying down (on the floor after a fall, on a bed): where their point is and how many
 tracks they have.  The race's mean sits anywhere along a lying body (the middle of its hull,
 or the legs of a second race born on it); the lying probe finds the body and its torso."""
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from helpers.simrun import run_scenario
-from services.tracker.core import _lying_body
+from services.common.config.tracker import TrackerParams
+from services.tracker.core import LYING_PROBE_MIN_Z_M, TrackerCore, _lying_body
+from services.tracker.races import RaceInfo
 
 
 def _lying_frames(run, postures, after_s):
@@ -147,25 +151,59 @@ def test_where_the_upper_body_of_someone_who_lay_back_went_tells_the_head_end():
 
 def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame():
     """From two views the cells of the head's end come and go: the head end is the end nearer
-    where the head was (by half a metre, on the body's axis), and where it was is kept; a point
+    where the head was (by half a metre, on the body's axis), and where it was is kept, and the
+    body reaches it: the torso is where it was, not half of what is missing toward the feet (in
+    day-in-the-flat's bed the head's end came and went, and the point with it, 28 cm); a point
     off the axis (the body moved) is no guide."""
     head = np.array([2.5, 1.0])
     xy, w = _body_cells(0.0, head_cut_m=0.6)
     flat = np.ones(len(xy))
-    torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head)
-    assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.6 / 2 + 0.03, (torso, found)  # half of what is missing
+    torso, box, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head)
+    assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05 and abs(torso[1] - 1.0) < 0.02, (torso, found)
+    assert box[2] > head[0]  # the body's box (what capture keeps out of its background) holds the head
     _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head + [0.0, 0.6])
     assert found is None
 
 
-def test_a_body_on_a_sofa_that_the_probe_misses_for_a_moment_is_held():
+@pytest.fixture(scope="module")
+def lie_sofa():
+    """lie-sofa (seed 2), its first 22 s: bob lies down on the sofa at about 5 s."""
+    return run_scenario("lie-sofa", 22.0, seed=2)
+
+
+def test_a_body_on_a_sofa_that_the_probe_misses_for_a_moment_is_held(lie_sofa):
     """lie-sofa (seed 2): once the sofa's back hides bob from two cameras, the hull from the views
     left is sometimes too wide for a body (17.6 s, 21.1 s): he stopped lying for that frame and his
     point jumped 0.7 m to the race's mean on his legs.  A body missed for up to a second, the race
     still and low, is held where it was found."""
-    run = run_scenario("lie-sofa", 22.0, seed=2)
+    run = lie_sofa
     lying = [(t, min(np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], truth[0]["torso"])) for tr in tracks) if tracks else np.inf)
              for t, tracks, truth in run.steps if t >= 8.0]
     assert len(lying) > 200
     worst = max(lying, key=lambda x: x[1])
     assert worst[1] < 0.3, worst
+
+
+def test_a_body_on_a_sofa_is_published_at_the_height_of_its_torso(lie_sofa):
+    """From the two views the sofa's back leaves, the hull's top over bob is a wedge 0.34 m over
+    his torso (0.25 m on the floor): under the top his point was 8 cm too high.  The middle of the
+    body's hull in height (the lying probe's points inside it) is not."""
+    dz = [min(tracks, key=lambda tr: np.hypot(tr["x"] - truth[0]["torso"][0], tr["y"] - truth[0]["torso"][1]))["z"] - truth[0]["torso"][2]
+          for t, tracks, truth in lie_sofa.steps if t >= 8.0 and tracks and truth[0]["posture"] == "lying"]
+    assert len(dz) > 200
+    assert abs(np.median(dz)) < 0.04, np.median(dz)
+
+
+def test_the_height_of_a_lying_person_is_the_lower_of_the_two_estimates():
+    """Under the hull's top (too high over a sofa), or the middle of the body's hull (too high
+    while the smoothed top still lags a fall, the probe's levels over the body): the lower.  A
+    race under ``lying_top_m`` whose body the probe did not find (too short: the legs healed into
+    the ghost where they stood) is someone lying too, not an upright person at half their top."""
+    core = SimpleNamespace(p=TrackerParams())
+    z = lambda **kw: TrackerCore.published_z(core, RaceInfo(0, 0.0, **kw), 0.3)
+    body = np.array([0.5, 1.5, 2.1, 1.9])
+    assert z(top=0.89, body=body, body_z=0.56) == pytest.approx(0.56)  # on a sofa: the middle of the hull
+    assert z(top=0.40, body=body, body_z=0.45) == pytest.approx(0.15)  # falling: under the top
+    assert z(top=0.37) == pytest.approx(0.12)  # low, no body found
+    assert z(top=0.30, body=body, body_z=0.02) == pytest.approx(LYING_PROBE_MIN_Z_M)
+    assert z(top=1.70) > 1.0  # upright: the standing model

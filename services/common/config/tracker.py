@@ -47,7 +47,7 @@ class TrackerParams(Model):
     torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
     stoop_torso_depth_m: float = Field(0.22, gt=0.0, description="'torso' model, a person bending down (the section of their hull 18 cm under its top is a back, not a head): the torso centre sits this far below the top.")
     lying_torso_fraction: float = Field(0.3, gt=0.0, lt=0.5, description="'torso' model, a person lying down (a body at least 1 m long in the top 30 cm of its hull): the torso centre is this fraction of the body's length from its head end (the end nearer the bulk of the body)...")
-    lying_torso_depth_m: float = Field(0.25, gt=0.0, description="... and this far below the top of the hull (on the floor or on a bed).")
+    lying_torso_depth_m: float = Field(0.25, gt=0.0, description="... and this far below the top of the hull (on the floor or on a bed), or at the middle of the body's hull in height where that is lower (a sofa's back leaves two views, whose hull's top is too high); also for a race whose top is under lying_top_m whose body the probe does not find.")
     max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
     top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height.")
     lead_s: float = Field(0.1, ge=0.0, le=0.5, description="Publish the x-y position this far ahead along the race's velocity (compensates the lag of the race behind a walking person).")
