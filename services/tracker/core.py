@@ -63,6 +63,7 @@ LYING_DEFAULT_STATURE_M = 1.6  # an adult, until the person's stature is known
 LYING_LENGTH_OF_STATURE = 0.92  # the hull of a body lying down is this fraction of the person's stature long (feet, head)
 LYING_STOOD_FRACTION = 0.85  # a race whose top is this fraction of the stature is standing (a fall has not begun)
 LYING_HEAD_KEEP_M = 0.4  # the head end stays where it was when an end of the body is this close to it
+LYING_HEAD_SHORT_M = 0.2  # ... and is kept when the cells end this much short of it (the head's end missed), not moved in
 LYING_FEET_MARGIN_M = 0.5  # the feet are at the end nearer where the person stood, when nearer by this much ...
 LYING_TOPPLE_S = 2.5  # ... if the body is found this soon after they stood (a fall; lying down on a bed takes longer)
 LYING_FEET_NEAR_M = 0.6  # ... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere)
@@ -121,7 +122,10 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
         off_axis = abs(float((head_near - m) @ across))
         if d.min() < LYING_HEAD_KEEP_M or (d.max() - d.min() >= LYING_FEET_MARGIN_M and off_axis < LYING_HEAD_KEEP_M):
             sign = 1.0 if d[1] < d[0] else -1.0
-            kept = None if d.min() < LYING_HEAD_KEEP_M else head_near
+            # cells that end well short of it missed the head's end this frame: the head stays (taking such
+            # an end for the head, it crept toward the feet and stayed there: day-in-the-flat's bed, 28 cm)
+            short = sign * float((head_near - m) @ axis - (hi + step / 2 if sign > 0 else lo - step / 2)) > LYING_HEAD_SHORT_M
+            kept = head_near if short else None
     if not sign and feet_near is not None:
         d = np.linalg.norm(ends - feet_near, axis=1)
         if abs(d[0] - d[1]) > LYING_FEET_MARGIN_M and d.min() < LYING_FEET_NEAR_M:

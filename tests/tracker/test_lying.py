@@ -95,7 +95,7 @@ def test_where_the_person_stood_and_where_the_head_was_tell_the_head_end():
     xy, _ = _body_cells(0.0)
     flat = np.ones(len(xy))  # no profile to go by: every cell fills one level
     feet, head = np.array([2.0 - 1.05, 1.0]), np.array([2.0 + 0.5, 1.0])
-    for hint in ({"feet_near": feet}, {"head_near": head}, {"head_near": head + [0.3, 0.1], "feet_near": head}):
+    for hint in ({"feet_near": feet}, {"head_near": head}, {"head_near": head + [0.15, 0.1], "feet_near": head}):
         torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
         assert np.linalg.norm(found - head) < 0.1 and abs(torso[0] - 2.0) < 0.06, (hint, torso, found)
     for hint in ({"feet_near": head}, {"head_near": feet}):
@@ -163,6 +163,10 @@ def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame()
     assert box[2] > head[0]  # the body's box (what capture keeps out of its background) holds the head
     _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head + [0.0, 0.6])
     assert found is None
+    # cells short of the head by less than LYING_HEAD_KEEP_M: the head stays too, it does not creep toward the feet
+    xy, _ = _body_cells(0.0, head_cut_m=0.35)
+    torso, _, found, *_ = _lying_body(xy, np.ones(len(xy)), 0.05, 0.3, 0.92 * 1.6, head_near=head)
+    assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05, (torso, found)
 
 
 @pytest.fixture(scope="module")
