@@ -280,6 +280,10 @@ class AlarmEngine:
             return []
         if not det.near_floor or w.handled or rs.zones.rest_zone(x, y, t):
             return []
+        if died and w.age_s < self.rule.lost_min_age_s:
+            # low within seconds of its birth and dead: what would cancel its suspected alarm (above) opens
+            # none either (cross-3: a race on the ghost of a crossing, published 0.3 s, then unseen until it died)
+            return []
         if not det.low and w.age_s < self.rule.lost_min_age_s:
             return []  # on its way down, born a moment ago: a race on a ghost sinks as the ghost heals
         if not det.low and rs.zones.door(x, y):

@@ -61,6 +61,7 @@ class Person:
     moves: list[tuple[float, float, float]] = field(default_factory=list)  # (t, x, y) knots, overriding xy
     merged_into: int | None = None  # it dies merged into this track (reported lost with merged_into)
     silent: bool = False  # it just stops being reported when it dies (no lost report)
+    unseen_from: float | None = None  # not reported from then until it dies (the tracker had nothing to go on)
 
     def at(self, t: float, rng: np.random.Generator) -> Track:
         ks, zs = zip(*self.heights)
@@ -85,6 +86,8 @@ def stream(people: list[Person], until: float, seed: int = 0, hz: float = HZ) ->
                     tr = p.at(p.dies, rng)
                     tr.merged_into = p.merged_into
                     f.lost.append(tr)
+                continue
+            if p.unseen_from is not None and t >= p.unseen_from:
                 continue
             f.tracks.append(p.at(float(t), rng))
         frames.append(f)

@@ -141,6 +141,18 @@ def test_a_track_of_a_few_seconds_that_went_low_and_is_lost_cancels_its_suspecte
     assert states(run(engine, frames)) == ["suspected", "confirmed"]
 
 
+def test_a_track_of_a_few_seconds_that_went_low_unseen_and_died_raises_nothing(engine):
+    # cross-3 again: the race on the crossing's ghost was published for 0.3 s, sinking to 0.35 m,
+    # then had no evidence (unpublished) until it died 1.5 s later: the dead track, low and a
+    # second old, opened a 'track lost near the floor' alarm, confirmed 10 s later
+    low = [(0.0, 0.55), (0.3, 0.35)]  # born low (no fast descent: nothing suspected before it went unseen)
+    frames = stream([Person(1, MID, low, unseen_from=0.5, dies=2.0)], until=70.0)
+    assert run(engine, frames) == []
+    # followed for longer, the same is a person lost near the floor
+    frames = stream([Person(2, MID, [(0.0, 0.55), (4.0, 0.55), (4.3, 0.35)], unseen_from=4.5, dies=6.0)], until=70.0)
+    assert states(run(engine, frames)) == ["suspected", "confirmed"]
+
+
 def test_a_track_lost_in_a_door_zone_on_its_way_down_left_the_room():
     door = {"id": "hall", "kind": "door", "min": [MID[0] - 0.5, MID[1] - 0.5], "max": [MID[0] + 0.5, MID[1] + 0.5]}
     site = make_site(zones={"living": [door]}, dwell_s=20.0)
