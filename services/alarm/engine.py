@@ -280,12 +280,11 @@ class AlarmEngine:
             return []
         if not det.near_floor or w.handled or rs.zones.rest_zone(x, y, t):
             return []
-        if died and w.age_s < self.rule.lost_min_age_s:
-            # low within seconds of its birth and dead: what would cancel its suspected alarm (above) opens
-            # none either (cross-3: a race on the ghost of a crossing, published 0.3 s, then unseen until it died)
+        if w.age_s < self.rule.lost_min_age_s and (died or not det.low):
+            # born a moment ago and dead, low or not: what would cancel its suspected alarm (above) opens none
+            # (cross-3: a race on the ghost of a crossing, published 0.3 s, then unseen until it died); on its
+            # way down and silent: a race on a ghost sinks as the ghost heals
             return []
-        if not det.low and w.age_s < self.rule.lost_min_age_s:
-            return []  # on its way down, born a moment ago: a race on a ghost sinks as the ghost heals
         if not det.low and rs.zones.door(x, y):
             return []  # on its way down in a doorway: a race sinks as the person passes it and leaves
         return [self._open_fall(room, t, w, det.low_since if det.low else t, "track lost near the floor", lost=True)]

@@ -351,11 +351,10 @@ class TrackerCore:
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.stooped = bool(stooped[r])
             info.body = bodies[r][1] if r in bodies else None
-            if r in bodies:
-                z = bodies[r][5] if bodies[r][5] is not None else info.top - self.p.lying_torso_depth_m
-                info.body_z = z if info.body_z is None else (1 - a) * info.body_z + a * z
-            else:
+            if r not in bodies:
                 info.body_z = None
+            else:  # smoothed as the top
+                info.body_z = bodies[r][5] if info.body_z is None else (1 - a) * info.body_z + a * bodies[r][5]
             if r in bodies and r not in held:  # kept while the body is missed for a frame
                 info.body_seen = (t, bodies[r][0], float(heights[r]))
                 info.head, guess, disagrees = bodies[r][2:5]
