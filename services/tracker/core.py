@@ -99,7 +99,8 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     it is ``LYING_UPPER_MARGIN_M`` off the middle; else the end nearer the peak of the profile along the body (its
     bulk, chest and hips, is nearer the head than the feet; a hull from two views is too coarse
     for that, hence the other two first).  The profile's choice holds to ``guess_near`` (its
-    choice last frame) unless ``flip`` (it has disagreed for a while): a frame's profile is noisy.
+    choice last frame) unless ``flip`` (it has disagreed for a while): a frame's profile is noisy;
+    and, as a known head end, it is kept where the cells end well short of it.
 
     Returns (torso, box, head end or None, the profile's guess or None, whether this frame's
     profile disagreed with ``guess_near``)."""
@@ -110,22 +111,32 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     across = np.array([-axis[1], axis[0]])
     a, b = d @ axis, d @ across
     lo, hi = np.percentile(a, [1, 99])
+
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
     if length < LYING_MIN_LENGTH_M or length < LYING_MIN_ASPECT * width:
         return None
     ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
     sign = 0.0  # +1: the head is at the hi end
     kept = None
+
+    def _end_of(point: np.ndarray) -> float:
+        # +1 / -1: the body's end where point is, or whose cells were missed this frame (the end nearer it, with
+        # point still on the axis); 0: neither (the body moved)
+        d = np.linalg.norm(ends - point, axis=1)
+        on_axis = abs(float((point - m) @ across)) < LYING_HEAD_KEEP_M
+        if d.min() < LYING_HEAD_KEEP_M or (d.max() - d.min() >= LYING_FEET_MARGIN_M and on_axis):
+            return 1.0 if d[1] < d[0] else -1.0
+        return 0.0
+
+    def _short_of(point: np.ndarray, sign: float) -> bool:  # the cells end LYING_HEAD_SHORT_M short of point, on the sign's end
+        return sign * float((point - m) @ axis - (hi + step / 2 if sign > 0 else lo - step / 2)) > LYING_HEAD_SHORT_M
+
     if head_near is not None:
-        d = np.linalg.norm(ends - head_near, axis=1)
-        # the head's end, or the cells of its end missed this frame (the end further from the feet, still on the axis)
-        off_axis = abs(float((head_near - m) @ across))
-        if d.min() < LYING_HEAD_KEEP_M or (d.max() - d.min() >= LYING_FEET_MARGIN_M and off_axis < LYING_HEAD_KEEP_M):
-            sign = 1.0 if d[1] < d[0] else -1.0
+        sign = _end_of(head_near)
+        if sign:
             # cells that end well short of it missed the head's end this frame: the head stays (taking such
             # an end for the head, it crept toward the feet and stayed there: day-in-the-flat's bed, 28 cm)
-            short = sign * float((head_near - m) @ axis - (hi + step / 2 if sign > 0 else lo - step / 2)) > LYING_HEAD_SHORT_M
-            kept = head_near if short else None
+            kept = head_near if _short_of(head_near, sign) else None
     if not sign and feet_near is not None:
         d = np.linalg.norm(ends - feet_near, axis=1)
         if abs(d[0] - d[1]) > LYING_FEET_MARGIN_M and d.min() < LYING_FEET_NEAR_M:
@@ -141,12 +152,13 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
         profile = np.convolve(np.histogram(a, edges, weights=w)[0], [1.0, 2.0, 1.0], mode="same")
         peak = 0.5 * (edges[:-1] + edges[1:])[profile.argmax()]
         sign = 1.0 if hi - peak < peak - lo else -1.0
-        if guess_near is not None:
-            d = np.linalg.norm(ends - guess_near, axis=1)
-            if d.min() < LYING_HEAD_KEEP_M:
-                held = 1.0 if d[1] < d[0] else -1.0
-                disagrees = held != sign
-                sign = sign if flip else held
+        held = 0.0 if guess_near is None else _end_of(guess_near)
+        if held:
+            disagrees = held != sign
+            sign = sign if flip else held
+            # the profile's head end is kept as a known one is (day-in-the-flat's evening bed: the cells
+            # reached her head on the pillow in one frame as she lay back, then ended 0.5 m short, 28 cm)
+            kept = guess_near if sign == held and _short_of(guess_near, sign) else None
     if kept is not None:  # the cells of the head's end are missed, but where the head is is known: the body reaches it
         k = float((kept - m) @ axis)
         lo, hi = (lo, max(hi, k - step / 2)) if sign > 0 else (min(lo, k + step / 2), hi)
@@ -157,8 +169,8 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     margin = step / 2 + LYING_BODY_MARGIN_M
     reach = xy if kept is None else np.vstack([xy, kept])
     end = ends[1 if sign > 0 else 0]
-    head = (end if kept is None else kept) if known else None
-    return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head, (None if known else end), disagrees
+    head = end if kept is None else kept
+    return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
 
 
 @dataclass

@@ -169,6 +169,22 @@ def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame()
     assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05, (torso, found)
 
 
+def test_the_profiles_guess_of_the_head_end_is_kept_as_a_known_one_when_its_cells_are_missed():
+    """day-in-the-flat's evening bed: rose sat on the bed's edge too briefly for the sat-up rule
+    and lay back, so only the profile told her head end.  Her cells reached her head on the
+    pillow in one frame and ended 0.5 m short of it after: the profile's guess crept in with them
+    and the torso went 28 cm toward her feet for the 100 s she lay there.  The guess is kept as a
+    known head end is, and the body reaches it; a guess off the body's axis (it moved) is not."""
+    head = np.array([2.5, 1.0])
+    for cut in (0.35, 0.6):
+        xy, _ = _body_cells(0.0, head_cut_m=cut)
+        torso, box, found, guess, _ = _lying_body(xy, np.ones(len(xy)), 0.05, 0.3, 0.92 * 1.6, guess_near=head)
+        assert found is None and np.array_equal(guess, head) and abs(torso[0] - 2.0) < 0.05, (cut, torso, guess)
+        assert box[2] > head[0]
+    _, _, _, guess, _ = _lying_body(xy, np.ones(len(xy)), 0.05, 0.3, 0.92 * 1.6, guess_near=head + [0.0, 0.6])
+    assert not np.array_equal(guess, head + [0.0, 0.6]), guess
+
+
 @pytest.fixture(scope="module")
 def lie_sofa():
     """lie-sofa (seed 2), its first 22 s: bob lies down on the sofa at about 5 s."""
