@@ -111,7 +111,6 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
     across = np.array([-axis[1], axis[0]])
     a, b = d @ axis, d @ across
     lo, hi = np.percentile(a, [1, 99])
-
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
     if length < LYING_MIN_LENGTH_M or length < LYING_MIN_ASPECT * width:
         return None
