@@ -123,3 +123,41 @@ def test_the_debug_view_draws_masks_only_never_frame_pixels():
     img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     colours = {tuple(int(c) for c in px) for px in np.unique(img.reshape(-1, 3), axis=0)}
     assert colours <= {(0, 0, 0), (255, 255, 255), (0x34, 0xab, 0x12)}
+
+
+# Every place outside the simulator (whose job is to render and export scenes) where the code
+# encodes or writes an image or a video, and why what it writes is no camera frame.  A new one
+# must be reviewed against the privacy rule and added here; one that goes must leave the list.
+IMAGE_WRITERS = {
+    ("services/notify/maps.py", "draw_map"): "the MMS map: drawn from the room's config and the alarm's x-y",
+    ("services/calibrate/cli.py", "_board"): "the calibration board to print: a generated pattern",
+    ("services/calibrate/cli.py", "_markers_print"): "the ArUco marker pages to print: generated patterns",
+    ("services/calibrate/report.py", "coverage_png"): "the coverage map: drawn from the calibrated geometry",
+    ("services/capture/service.py", "render_masks"): "the /masks.png debug view: the published masks only (above)",
+}
+
+
+def test_no_service_writes_or_encodes_an_image_but_the_reviewed_ones():
+    """Reads the source (ast): calls of cv2.imwrite, cv2.imencode or cv2.VideoWriter anywhere
+    under services/ but services/sim/, named by file and enclosing function."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    found = {}
+    for path in sorted((root / "services").rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel.startswith("services/sim/"):
+            continue
+
+        def visit(node, where):
+            for child in ast.iter_child_nodes(node):
+                inner = child.name if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)) else where
+                if (isinstance(child, ast.Call) and isinstance(child.func, ast.Attribute)
+                        and child.func.attr in {"imwrite", "imencode", "VideoWriter"}):
+                    found[(rel, where)] = child.lineno
+                visit(child, inner)
+
+        visit(ast.parse(path.read_text(), rel), "<module>")
+    assert set(found) == set(IMAGE_WRITERS), {"unreviewed": sorted(set(found) - set(IMAGE_WRITERS)),
+                                               "gone": sorted(set(IMAGE_WRITERS) - set(found))}
