@@ -128,7 +128,7 @@ def _lying_body(xy: np.ndarray, w: np.ndarray, step: float, torso_fraction: floa
         return 0.0
 
     def _short_of(point: np.ndarray, sign: float) -> bool:  # the cells end LYING_HEAD_SHORT_M short of point, on the sign's end
-        return sign * float((point - m) @ axis - (hi + step / 2 if sign > 0 else lo - step / 2)) > LYING_HEAD_SHORT_M
+        return sign * float((point - ends[1 if sign > 0 else 0]) @ axis) > LYING_HEAD_SHORT_M
 
     if head_near is not None:
         sign = _end_of(head_near)
