@@ -14,17 +14,18 @@ from typing import Iterable
 from services.common.config.site import Site
 from services.common.schema import Track
 
+from .incidents import Incident
 from .lifecycle import Alarm, AlarmChange, new_alarm_id
 from .rules import FallDetector, ZoneMap
 from .windows import TimeWindow
 
 
-# a track that carries a fall alarm on must have been reported this recently (the tracker reports
-# every iteration; a race merged into another one just stops being reported)
+# a low track is evidence that somebody still lies at a place only if it was reported this recently
+# (the tracker reports every iteration; a race merged into another one just stops being reported)
 HEIR_FRESH_S = 1.0
 
 
-DOOR_LEFT_S = 2.0  # a suspected fall whose track is lost in a door zone this soon after it went low: the person left
+DOOR_LEFT_S = 2.0  # a suspected fall whose last track is lost in a door zone this soon after it went low: the person left
 
 
 @dataclass
@@ -34,11 +35,11 @@ class TrackWatch:
     track_id: int
     detector: FallDetector
     last_t: float
+    born: float  # when the tracker says it was born (its first sample less its age)
     age_s: float = 0.0  # how long the track has been followed: the tracker's age, or since the engine first saw it
-    fall: str | None = None  # id of the open fall alarm it carries
-    merged: str | None = None  # id of the open fall alarm it is a second track of (the same lying person)
-    handled: bool = False  # a carer closed this low episode's alarm: raise no new one until the person is up
-    rest_in_episode: bool = False  # this low episode began in a rest zone
+    incident: Incident | None = None  # the low body at a place it is part of
+    role: str | None = None  # "body" (low there) or "follower" (taken to be that person, not low)
+    visitor: bool = False  # followed elsewhere before its incident began, low there only well after (a helper kneeling)
     zone_since: dict[str, float] = field(default_factory=dict)  # risky zone -> inside (in its window) since
     zone_alarm: dict[str, str] = field(default_factory=dict)  # risky zone -> open alarm id
     zone_out_since: dict[str, float] = field(default_factory=dict)  # risky zone with an alarm -> seen outside since
@@ -50,6 +51,7 @@ class RoomState:
     zones: ZoneMap
     floor: float
     watches: dict[int, TrackWatch] = field(default_factory=dict)
+    incidents: list[Incident] = field(default_factory=list)
 
 
 @dataclass
@@ -76,6 +78,7 @@ class AlarmEngine:
         self.cameras_expected_since: float | None = None  # see expect_camera_reports
         self.dropped_samples = 0  # samples older than their track's last one
         self._seq = 0
+        self._seq_incident = 0
 
     # ------------------------------------------------------------------ inputs
     def observe(self, room: str, t: float, tracks: list[Track], lost: list[Track]) -> list[AlarmChange]:
@@ -89,15 +92,14 @@ class AlarmEngine:
         for tr in tracks:
             out += self._sample(rs, room, t, tr)
         for tr in lost:
-            if tr.merged_into is not None and self._merged(rs, tr):
-                continue
             w = rs.watches.get(tr.id)
             if w is None:  # died before we saw it alive: its last state is its only sample
                 out += self._sample(rs, room, t, tr)
                 w = rs.watches[tr.id]
             elif w.detector.update(t, tr.x, tr.y, tr.z):
                 w.last_t = t
-            out += self._lose(rs, room, t, w, died=True)
+            heir = rs.watches.get(tr.merged_into) if tr.merged_into is not None else None
+            out += self._lose(rs, room, t, w, died=True, heir=heir)
         out += self._room_timers(rs, room, t)
         return out
 
@@ -145,8 +147,9 @@ class AlarmEngine:
     def restore(self, latest: Iterable[AlarmChange], next_seq: int = 0) -> None:
         """Take back open alarms (the latest change of each) after a restart.
 
-        Fall alarms come back as if their track had just been lost: the dwell goes on, the
-        track is linked again when its id reappears, or adopted by a new track born nearby.
+        A fall alarm comes back as its place with no track on it, as if its last track had just
+        been lost: the dwell goes on from when the person reached the floor; a track whose id it
+        followed, a low track at the place, or a new track born next to it carries it on.
         """
         self._seq = max(self._seq, next_seq)
         for c in latest:
@@ -155,7 +158,9 @@ class AlarmEngine:
                 continue
             self.alarms[a.alarm_id] = a
             if a.kind == "fall":
-                a.lost_at = c.t
+                ids = list(a.track_ids) or ([a.track_id] if a.track_id is not None else [])
+                inc = self._incident(c.room, c.t, a.x or 0.0, a.y or 0.0, a.z or 0.0, a.started, math.inf)
+                inc.track_ids, inc.alarm, inc.lost_at = ids, a.alarm_id, c.t
             elif a.kind == "camera_offline" and (a.room, a.camera) in self.cameras:
                 self.cameras[(a.room, a.camera)].alarm = a.alarm_id
             elif a.kind == "inactivity":
@@ -163,155 +168,224 @@ class AlarmEngine:
 
     # ------------------------------------------------------------------- falls
     def _sample(self, rs: RoomState, room: str, t: float, tr: Track) -> list[AlarmChange]:
-        out: list[AlarmChange] = []
         w = rs.watches.get(tr.id)
         if w is None:
-            w = rs.watches[tr.id] = TrackWatch(tr.id, FallDetector(self.rule, rs.floor), t, age_s=float(tr.age_s))
-            self._link(room, t, w, tr)
+            w = rs.watches[tr.id] = TrackWatch(tr.id, FallDetector(self.rule, rs.floor), t, born=t - float(tr.age_s),
+                                               age_s=float(tr.age_s))
+            self._link(rs, room, t, w, tr)
         if not w.detector.update(t, tr.x, tr.y, tr.z):
             self.dropped_samples += 1
-            return out
+            return []
         w.age_s = max(float(tr.age_s), w.age_s + max(0.0, t - w.last_t))
         w.last_t = t
+        return self._fall(rs, room, t, w) + self._risky(rs, room, t, w)
+
+    def _fall(self, rs: RoomState, room: str, t: float, w: TrackWatch) -> list[AlarmChange]:
+        """One sample of one track, read for the fall rule: a low body joins (or makes) the incident at its place."""
         det = w.detector
-        x, y, _ = det.position
-        alarm = self.alarms.get(w.fall) if w.fall else None
-        if w.merged and w.merged not in self.alarms:
-            w.merged = None
-        if alarm is not None:
-            alarm.x, alarm.y, alarm.z = det.where
-            withdrawn = det.withdrawn and alarm.state == "suspected"
-            if (withdrawn or det.up_for(t) >= self.rule.getup_s) and not self._hand_over(rs, t, w, alarm):
-                if withdrawn:
-                    out.append(self._close(alarm.alarm_id, t, "cancelled", "the fast descent did not end on the floor"))
-                else:
-                    state = "cancelled" if alarm.state == "suspected" else "resolved"
-                    out.append(self._close(alarm.alarm_id, t, state, f"up again for {self.rule.getup_s:g} s"))
-        elif not det.low:
-            w.handled = w.rest_in_episode = False
-            w.merged = None
-        elif not w.handled and not w.merged:
-            near = self._nearby_fall(room, x, y, self.rule.merge_radius_m)
-            if near is not None and near.lost_at is not None:  # the lost person's track again
-                near.track_id, near.lost_at, w.fall = w.track_id, None, near.alarm_id
-            elif near is not None:
-                w.merged = near.alarm_id  # a second track on the same person: one incident, one alarm
-            elif rs.zones.rest_zone(x, y, t):
-                w.rest_in_episode = True
-            else:
-                started = t if w.rest_in_episode else (det.low_since or t)
-                out.append(self._open_fall(room, t, w, started, det.low_reason))
-        out += self._risky(rs, room, t, w)
-        return out
+        inc = w.incident
+        if det.low:
+            if w.role != "body":
+                inc = inc or self._at_place(rs, *det.position[:2])
+                if inc is None:
+                    inc = self._incident(room, t, *det.where, started=det.low_since if det.low_since is not None else t,
+                                         evidence_s=w.age_s)
+                self._attach(rs, inc, w)
+            if det.recent_z < det.up_level:  # seen low now (the detector stays low for getup_s after a rise)
+                inc.last_low_t = t
+                inc.evidence_s = max(inc.evidence_s, w.age_s, t - inc.started)
+                if inc.main == w.track_id:  # the place is where its main track sees the body
+                    inc.x, inc.y, inc.z = det.where
+                    self._follow(inc)
+            return self._raise(rs, room, t, inc, w)
+        if w.role == "body":  # up again for getup_s, or its fast descent was withdrawn
+            return self._left(rs, t, inc, w, withdrawn=det.withdrawn)
+        if w.role == "follower" and det.up_for(t) >= self.rule.getup_s:
+            return self._left(rs, t, inc, w, withdrawn=False)
+        return []
 
-    def _nearby_fall(self, room: str, x: float, y: float, radius: float) -> Alarm | None:
-        near = [a for a in self.alarms.values() if a.room == room and a.kind == "fall" and a.x is not None
-                and math.dist((a.x, a.y), (x, y)) <= radius]
-        return min(near, key=lambda a: math.dist((a.x, a.y), (x, y)), default=None)
+    def _raise(self, rs: RoomState, room: str, t: float, inc: Incident, w: TrackWatch) -> list[AlarmChange]:
+        """A low body at the place: raise its alarm unless it has one, a carer closed it, or it lies where resting is normal."""
+        if inc.alarm is not None or inc.handled:
+            return []
+        x, y, _ = w.detector.position
+        if rs.zones.rest_zone(x, y, t):
+            inc.rest = True
+            return []
+        started = t if inc.rest else inc.started  # rolled off the bed: the dwell counts from leaving the zone
+        inc.rest = False
+        return [self._open_fall(room, t, inc, started, w.detector.low_reason)]
 
-    def _hand_over(self, rs: RoomState, t: float, w: TrackWatch, alarm: Alarm) -> bool:
-        """The alarm's track is up or gone: does another track still lie there? Then it carries the alarm on.
+    def _left(self, rs: RoomState, t: float, inc: Incident, w: TrackWatch, withdrawn: bool) -> list[AlarmChange]:
+        """A track of the incident rose (or its fast descent was withdrawn): did the person get up?
 
-        Only a track reported within the last ``HEIR_FRESH_S`` counts: one that has gone silent
-        (merged into the person who just got up, say) is no evidence that anybody still lies there.
+        Not while another low track there was reported within ``HEIR_FRESH_S``: somebody still
+        lies there. Not when the one that rose is a visitor (someone who came and knelt by the
+        body): the place is then left without a track, as if its last one was lost.
         """
-        fresh = min(HEIR_FRESH_S, self.rule.track_timeout_s)
-        heirs = [o for o in rs.watches.values() if o is not w and o.fall is None and o.detector.low
-                 and t - o.last_t <= fresh
-                 and math.dist(o.detector.position[:2], (alarm.x, alarm.y)) <= self.rule.merge_radius_m]
-        if not heirs:
-            return False
-        heir = min(heirs, key=lambda o: math.dist(o.detector.position[:2], (alarm.x, alarm.y)))
-        heir.fall, heir.merged, w.fall = alarm.alarm_id, None, None
-        alarm.track_id, alarm.lost_at = heir.track_id, None
-        return True
+        w.incident, w.role = None, None
+        bodies = self._bodies(rs, inc)
+        fresh = [o for o in bodies if t - o.last_t <= min(HEIR_FRESH_S, self.rule.track_timeout_s) and o.detector.low]
+        if fresh:
+            self._elect(rs, inc, fresh)
+            return []
+        if w.visitor and not withdrawn:
+            if not bodies:
+                inc.lost_at, inc.lost_by_death, inc.main = t, False, None
+            return []
+        why = "the fast descent did not end on the floor" if withdrawn else f"up again for {self.rule.getup_s:g} s"
+        return self._end(rs, inc, t, why)
 
-    def _merged(self, rs: RoomState, tr: Track) -> bool:
-        """A track merged into another one on the same person: that one carries on what it carried.
-
-        False (the track is then treated as lost, as before) when the one it merged into is not
-        known here, or already carries a fall alarm of its own, or is up while the merged track
-        still lay there: a standing person (a helper kneeling by the fallen one) whose race
-        swallowed the fallen one's must not cancel it. A merged track that had risen itself
-        before it merged hands its alarm on (the person it followed got up).
-        """
-        w, heir = rs.watches.get(tr.id), rs.watches.get(tr.merged_into)
-        if heir is None:
-            return False
-        if w is None:
-            return True
-        alarm = self.alarms.get(w.fall) if w.fall else None
-        if alarm is not None and (heir.fall is not None or (not heir.detector.low and w.detector.recent_z < w.detector.up_level)):
-            return False
-        rs.watches.pop(tr.id)
-        if alarm is not None:
-            heir.fall, heir.merged = alarm.alarm_id, None
-            alarm.track_id, alarm.lost_at = heir.track_id, None
-        elif w.merged and heir.fall is None and heir.merged is None:
-            heir.merged = w.merged
-        return True
-
-    def _open_fall(self, room: str, t: float, w: TrackWatch, started: float, reason: str, lost: bool = False) -> AlarmChange:
-        x, y, z = w.detector.where
-        a = self._new("fall", room, t, "suspected", started, reason, track_id=w.track_id, x=x, y=y, z=z)
-        a.lost_at = t if lost else None
-        w.fall = a.alarm_id
-        return a.snapshot(t)
-
-    def _lose(self, rs: RoomState, room: str, t: float, w: TrackWatch, died: bool) -> list[AlarmChange]:
-        """A track died (``died``: the tracker said so) or went silent: a person lost near the floor keeps (or gets) a fall alarm."""
+    def _lose(self, rs: RoomState, room: str, t: float, w: TrackWatch, died: bool, heir: TrackWatch | None = None) -> list[AlarmChange]:
+        """A track died (``died``: the tracker said so; ``heir``: the known track it merged into) or went silent."""
         rs.watches.pop(w.track_id, None)
         det = w.detector
         x, y, _ = det.position
-        if w.fall and w.fall in self.alarms:
-            alarm = self.alarms[w.fall]
-            if alarm.state == "suspected" and rs.zones.door(x, y) and t - alarm.started <= DOOR_LEFT_S:
+        inc, role = w.incident, w.role
+        if inc is not None:
+            w.incident, w.role = None, None
+            if role == "body" and heir is not None and heir.incident is None:
+                if heir.detector.low:
+                    self._attach(rs, inc, heir)  # the race it merged into lies there too: it carries the body on
+                elif det.recent_z >= det.up_level:
+                    heir.incident, heir.role = inc, "follower"  # it had risen itself: the person got up into that race
+                    inc.follow(heir.track_id)
+            bodies = self._bodies(rs, inc)
+            if bodies:
+                self._elect(rs, inc, bodies)
+                return []
+            if role != "body" or inc.lost_at is not None:
+                return []
+            inc.lost_at, inc.lost_by_death, inc.main = t, died, None
+            alarm = self.alarms.get(inc.alarm) if inc.alarm else None
+            if alarm is not None and alarm.state == "suspected" and rs.zones.door(inc.x, inc.y) and t - alarm.started <= DOOR_LEFT_S:
                 # a race drops fast as its person passes the doorway and is lost: they left
-                return [self._close(alarm.alarm_id, t, "cancelled", "left through the door")]
-            if died and alarm.state == "suspected" and w.age_s < self.rule.lost_min_age_s:
-                # low within seconds of its birth and dead: a race on a ghost (where someone stood
-                # while the background was learnt), nobody; a fallen person is found again.  Not
-                # when the tracker goes silent: that says nothing about the person
-                return [self._close(alarm.alarm_id, t, "cancelled", "a track of a few seconds, lost: nobody")]
-            if not self._hand_over(rs, t, w, alarm):
-                alarm.lost_at = t
+                return self._end(rs, inc, t, "left through the door")
+            if alarm is None and not inc.handled:
+                self._end(rs, inc, t, "")  # lay in a rest zone: nothing to wait for
             return []
-        if w.merged or self._nearby_fall(room, x, y, self.rule.merge_radius_m):
-            return []
-        if not det.near_floor or w.handled or rs.zones.rest_zone(x, y, t):
+        if heir is not None or self._at_place(rs, x, y) is not None:
+            return []  # merged into a track that goes on following the person; or lost at a body's place
+        if not det.near_floor or rs.zones.rest_zone(x, y, t):
             return []
         if w.age_s < self.rule.lost_min_age_s and (died or not det.low):
-            # born a moment ago and dead, low or not: what would cancel its suspected alarm (above) opens none
-            # (cross-3: a race on the ghost of a crossing, published 0.3 s, then unseen until it died); on its
-            # way down and silent: a race on a ghost sinks as the ghost heals
+            # born a moment ago and dead, low or not (cross-3: a race on the ghost of a crossing, published 0.3 s,
+            # then unseen until it died); on its way down and silent: a race on a ghost sinks as the ghost heals
             return []
         if not det.low and rs.zones.door(x, y):
             return []  # on its way down in a doorway: a race sinks as the person passes it and leaves
-        return [self._open_fall(room, t, w, det.low_since if det.low else t, "track lost near the floor", lost=True)]
+        inc = self._incident(room, t, *det.where, started=det.low_since if det.low and det.low_since is not None else t,
+                             evidence_s=w.age_s)
+        inc.follow(w.track_id)
+        inc.lost_at, inc.lost_by_death = t, died
+        return [self._open_fall(room, t, inc, inc.started, "track lost near the floor")]
 
-    def _link(self, room: str, t: float, w: TrackWatch, tr: Track) -> None:
-        """A new track: is it the person of an open alarm whose track was lost?"""
+    def _link(self, rs: RoomState, room: str, t: float, w: TrackWatch, tr: Track) -> None:
+        """A new track: does it carry on an open zone alarm, or is it the person of a place left without a track?
+
+        A track whose id the place followed (after a restart), or one born since the place was left
+        and next to it (``adopt_radius_m``, within ``lost_track_hold_s``), follows that person:
+        when it stays up, they got up. Someone else who was already being tracked walking past does not.
+        """
         for a in self.alarms.values():
             if a.room == room and a.track_id == tr.id and a.kind == "zone" and a.zone:
                 w.zone_alarm[a.zone] = a.alarm_id
-        lost = [a for a in self.alarms.values() if a.room == room and a.kind == "fall" and a.lost_at is not None]
-        same = [a for a in lost if a.track_id == tr.id]
-        born_after = [a for a in lost if tr.age_s <= t - a.lost_at + 1.0 and t - a.lost_at <= self.rule.lost_track_hold_s
-                      and math.dist((a.x or 0.0, a.y or 0.0), (tr.x, tr.y)) <= self.rule.adopt_radius_m]
-        pick = same[0] if same else min(born_after, key=lambda a: math.dist((a.x or 0.0, a.y or 0.0), (tr.x, tr.y)), default=None)
+        left = [inc for inc in rs.incidents if inc.lost_at is not None]
+        same = [inc for inc in left if tr.id in inc.track_ids]
+        born_after = [inc for inc in left if tr.age_s <= t - inc.lost_at + 1.0 and t - inc.lost_at <= self.rule.lost_track_hold_s
+                      and inc.dist(tr.x, tr.y) <= self.rule.adopt_radius_m]
+        pick = same[0] if same else min(born_after, key=lambda inc: inc.dist(tr.x, tr.y), default=None)
         if pick is not None:
-            pick.track_id, pick.lost_at = tr.id, None
-            w.fall = pick.alarm_id
+            w.incident, w.role = pick, "follower"
+            pick.follow(tr.id)
 
     def _room_timers(self, rs: RoomState, room: str, t: float) -> list[AlarmChange]:
         out: list[AlarmChange] = []
         for w in [w for w in rs.watches.values() if t - w.last_t > self.rule.track_timeout_s]:
             out += self._lose(rs, room, t, w, died=False)
-        for a in [a for a in self.alarms.values() if a.room == room and a.kind == "fall" and a.state == "suspected"]:
-            if t - a.started >= self.rule.dwell_s:
-                where = " (track lost there)" if a.lost_at is not None else ""
+        for inc in list(rs.incidents):
+            phantom = inc.lost_at is not None and inc.lost_by_death and inc.evidence_s < self.rule.lost_min_age_s
+            if phantom and t - inc.lost_at >= self.rule.track_timeout_s:
+                # a low race of a few seconds died and no low body has been seen there since: a race on
+                # a ghost (where someone stood while the background was learnt), nobody.  A fallen person
+                # is found again at the place, and the incident goes on
+                out += self._end(rs, inc, t, "a track of a few seconds, lost: nobody")
+                continue
+            if inc.alarm is None:
+                if inc.lost_at is not None and t - inc.last_low_t > self.rule.lost_track_hold_s:
+                    self._end(rs, inc, t, "")  # a closed incident left long ago: forget the place
+                continue
+            a = self.alarms.get(inc.alarm)
+            if a is not None and a.state == "suspected" and not phantom and t - a.started >= self.rule.dwell_s:
+                where = " (track lost there)" if inc.lost_at is not None else ""
                 out.append(a.change(t, "confirmed", f"on the floor for {self.rule.dwell_s:g} s{where}"))
         return out
+
+    # incident helpers
+    def _incident(self, room: str, t: float, x: float, y: float, z: float, started: float, evidence_s: float) -> Incident:
+        self._seq_incident += 1
+        inc = Incident(self._seq_incident, room, x, y, z, started=started, last_low_t=t, evidence_s=evidence_s)
+        self.rooms[room].incidents.append(inc)
+        return inc
+
+    def _at_place(self, rs: RoomState, x: float, y: float) -> Incident | None:
+        """The incident whose place is within ``merge_radius_m`` of (x, y): the same lying body."""
+        near = [inc for inc in rs.incidents if inc.dist(x, y) <= self.rule.merge_radius_m]
+        return min(near, key=lambda inc: inc.dist(x, y), default=None)
+
+    def _attach(self, rs: RoomState, inc: Incident, w: TrackWatch) -> None:
+        """``w`` is low at the incident's place: one more track on the body."""
+        low_since = w.detector.low_since if w.detector.low_since is not None else w.last_t
+        w.visitor = (w.track_id not in inc.track_ids and w.born < inc.started
+                     and low_since > inc.started + self.rule.visitor_after_s)
+        w.incident, w.role = inc, "body"
+        inc.follow(w.track_id)
+        inc.lost_at, inc.lost_by_death = None, False
+        self._elect(rs, inc)
+
+    def _bodies(self, rs: RoomState, inc: Incident) -> list[TrackWatch]:
+        return [o for o in rs.watches.values() if o.incident is inc and o.role == "body"]
+
+    def _elect(self, rs: RoomState, inc: Incident, bodies: list[TrackWatch] | None = None) -> None:
+        """The main track of a place, whose position is the place: the one followed longest among
+        the tracks on the body, a visitor's (someone who came to it) only when there is no other."""
+        bodies = self._bodies(rs, inc) if bodies is None else bodies
+        if not bodies:
+            return
+        main = max(bodies, key=lambda o: (not o.visitor, o.age_s))
+        current = rs.watches.get(inc.main) if inc.main is not None else None
+        if current in bodies and not (current.visitor and not main.visitor):
+            return  # the main track stays main while it is on the body, unless it is a visitor's and another is there
+        inc.main = main.track_id
+        if main.detector.recent_z < main.detector.up_level:
+            inc.x, inc.y, inc.z = main.detector.where
+        self._follow(inc)
+
+    def _follow(self, inc: Incident) -> None:
+        """The incident's alarm says where the body is and which tracks carried it."""
+        a = self.alarms.get(inc.alarm) if inc.alarm else None
+        if a is not None:
+            a.x, a.y, a.z = inc.x, inc.y, inc.z
+            a.track_id = inc.main if inc.main is not None else a.track_id
+            a.track_ids = list(inc.track_ids)
+
+    def _open_fall(self, room: str, t: float, inc: Incident, started: float, reason: str) -> AlarmChange:
+        a = self._new("fall", room, t, "suspected", started, reason, track_id=inc.main if inc.main is not None else inc.track_ids[-1],
+                      x=inc.x, y=inc.y, z=inc.z, track_ids=list(inc.track_ids))
+        inc.alarm = a.alarm_id
+        return a.snapshot(t)
+
+    def _end(self, rs: RoomState, inc: Incident, t: float, why: str) -> list[AlarmChange]:
+        """The incident is over (the person got up, left, or was never there): close its alarm."""
+        if inc in rs.incidents:
+            rs.incidents.remove(inc)
+        for o in rs.watches.values():
+            if o.incident is inc:
+                o.incident, o.role = None, None
+        a = self.alarms.get(inc.alarm) if inc.alarm else None
+        if a is None:
+            return []
+        return [self._close(a.alarm_id, t, "cancelled" if a.state == "suspected" else "resolved", why)]
 
     # ------------------------------------------------------------- risky zones
     def _risky(self, rs: RoomState, room: str, t: float, w: TrackWatch) -> list[AlarmChange]:
@@ -400,9 +474,10 @@ class AlarmEngine:
             if cw is not None:
                 cw.alarm, cw.handled = None, handled
         else:
+            for inc in self.rooms[a.room].incidents:
+                if inc.alarm == alarm_id:
+                    inc.alarm, inc.handled = None, handled
             for w in self.rooms[a.room].watches.values():
-                if alarm_id in (w.fall, w.merged):
-                    w.fall, w.merged, w.handled = None, None, handled
                 for zid, aid in list(w.zone_alarm.items()):
                     if aid == alarm_id:
                         del w.zone_alarm[zid]

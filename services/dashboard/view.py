@@ -109,13 +109,14 @@ class RoomView:
 def alarm_from_event(ev: AlarmEvent) -> dict[str, Any]:
     return {"alarm_id": ev.alarm_id, "kind": ev.kind, "room": ev.room, "state": ev.state, "reason": ev.reason,
             "t": ev.t_ns / 1e9, "started": ev.started_ns / 1e9, "track_id": ev.track_id,
+            "track_ids": list(ev.track_ids),
             "x": ev.x, "y": ev.y, "z": ev.z, "zone": ev.zone, "camera": ev.camera}
 
 
 class AlarmsView:
     """The latest state of each alarm, newest first (seeded from the history, then from the bus)."""
 
-    FIELDS = ("alarm_id", "kind", "room", "state", "reason", "t", "started", "track_id", "x", "y", "z", "zone", "camera", "by")
+    FIELDS = ("alarm_id", "kind", "room", "state", "reason", "t", "started", "track_id", "track_ids", "x", "y", "z", "zone", "camera", "by")
 
     def __init__(self, keep: int = 50):
         self.keep = keep

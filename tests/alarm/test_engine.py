@@ -277,7 +277,8 @@ def test_restored_suspected_alarm_is_confirmed_on_time_and_relinks_to_its_track(
     changes = run(second, frames[120:])
     assert states(changes) == ["confirmed"] and changes[0].alarm_id == sus[0].alarm_id
     assert abs(changes[0].t - (sus[0].started + 20.0)) < 0.1
-    assert second.rooms["living"].watches[3].fall == sus[0].alarm_id
+    w = second.rooms["living"].watches[3]
+    assert w.role == "body" and w.incident.alarm == sus[0].alarm_id and w.incident.track_ids == [3]
     new = run(second, stream([Person(4, (1.0, 1.0), fall(at=0.5))], until=3.0))
     assert new and new[0].alarm_id != sus[0].alarm_id
 

@@ -38,8 +38,11 @@ class FallRule(Model):
     fast_descent_m: float = Field(0.6, gt=0.0, description="A drop of more than this much into the floor band ...")
     fast_descent_s: float = Field(1.5, gt=0.0, description="... within this time makes the alarm suspected at once.")
     adopt_radius_m: float = Field(1.0, gt=0.0, description="A new track born this close to where a low track was lost is taken to be the same person.")
-    merge_radius_m: float = Field(1.5, gt=0.0, description="A low track this close to an open fall alarm is the same incident, not a new one "
-                                  "(a lying body is long; the tracker may follow it with several tracks).")
+    merge_radius_m: float = Field(1.5, gt=0.0, description="A low track this close to the place of a low body (where its main track is, or "
+                                  "was last seen) is the same body, one incident and one alarm, whatever its id (a lying body is long; the "
+                                  "tracker may follow it with several tracks, re-create them and merge them).")
+    visitor_after_s: float = Field(5.0, ge=0.0, description="A track followed before a low body was seen at a place, that goes low there "
+                                   "only this much later, is someone who came to it (a helper kneeling): its getting up does not end the alarm.")
     track_timeout_s: float = Field(5.0, gt=0.0, description="A track not reported for this long is treated as lost (e.g. the tracker stopped).")
 
 

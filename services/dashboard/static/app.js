@@ -237,7 +237,9 @@ function drawAlarms() {
     tr.append(badgeCell(`state-${a.state}`, a.state));
     tr.append(el("td", {}, a.kind.replace("_", " ")), el("td", {}, a.room), el("td", {}, fmtTime(a.started)));
     tr.append(el("td", { class: "duration" }, OPEN.includes(a.state) ? fmtDuration(now - a.started) : ""));
-    tr.append(el("td", { class: "reason" }, a.reason + (a.by && !a.reason.includes(a.by) ? ` (${a.by})` : "")));
+    const reason = el("td", { class: "reason" }, a.reason + (a.by && !a.reason.includes(a.by) ? ` (${a.by})` : ""));
+    if (a.track_ids && a.track_ids.length) reason.append(el("span", { class: "tracks muted" }, ` · tracks ${a.track_ids.join(", ")}`));
+    tr.append(reason);
     const actions = el("td", { class: "actions" });
     if (ACKABLE.includes(a.state)) actions.append(el("button", { class: "ack", type: "button", "data-alarm-id": a.alarm_id }, "Acknowledge"));
     if (OPEN.includes(a.state)) actions.append(el("button", { class: "resolve", type: "button", "data-alarm-id": a.alarm_id }, "Resolve"));
