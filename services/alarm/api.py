@@ -30,7 +30,9 @@ class Change(BaseModel):
     state: State = Field(description="The state it changed to.")
     reason: str = Field(description="Why, in words (e.g. 'on the floor for 60 s', 'acknowledged by ana').")
     by: str | None = Field(None, description="Who acknowledged or resolved it; null when a rule did.")
-    track_id: int | None = Field(None, description="The tracked person, for fall and zone alarms.")
+    track_id: int | None = Field(None, description="The tracked person, for fall and zone alarms (for a fall: the track on the body now).")
+    track_ids: list[int] = Field(default_factory=list, description="Fall alarms: every track that carried it, in order (the tracker may "
+                                 "follow one lying body with several ids over time; the alarm belongs to the body at its place).")
     x: float | None = Field(None, description="Room coordinates of the person, metres.")
     y: float | None = None
     z: float | None = Field(None, description="Height of the tracked point, metres.")

@@ -46,7 +46,8 @@ class AlarmFacts:
     room: str
     started: float  # when the situation began (e.g. the person reached the floor)
     reason: str = ""
-    track_id: int | None = None
+    track_id: int | None = None  # fall and zone alarms: the track that carries it now
+    track_ids: list[int] = dataclasses.field(default_factory=list)  # fall alarms: every track that carried it, in order
     x: float | None = None
     y: float | None = None
     z: float | None = None
@@ -54,7 +55,9 @@ class AlarmFacts:
     camera: str | None = None
 
     def facts(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(AlarmFacts)}
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(AlarmFacts)}
+        d["track_ids"] = list(self.track_ids)  # a change keeps the list as it was then
+        return d
 
 
 @dataclass(kw_only=True)
@@ -74,11 +77,13 @@ class AlarmChange(AlarmFacts):
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "AlarmChange":
-        return cls(**{f.name: d.get(f.name) for f in dataclasses.fields(cls)})
+        c = cls(**{f.name: d.get(f.name) for f in dataclasses.fields(cls)})
+        c.track_ids = [int(i) for i in (c.track_ids or [])]  # changes stored before the list existed have none
+        return c
 
     def to_event(self, site: str, seq: int = 0, src: str = "alarm/main") -> AlarmEvent:
         return AlarmEvent(alarm_id=self.alarm_id, room=self.room, kind=self.kind, state=self.state, reason=self.reason,
-                          track_id=self.track_id, x=self.x, y=self.y, z=self.z, started_ns=int(self.started * 1e9),
+                          track_id=self.track_id, track_ids=list(self.track_ids), x=self.x, y=self.y, z=self.z, started_ns=int(self.started * 1e9),
                           zone=self.zone, camera=self.camera, t_ns=int(self.t * 1e9), seq=seq, src=src)
 
     def key(self, site: str) -> str:
@@ -87,9 +92,7 @@ class AlarmChange(AlarmFacts):
 
 @dataclass(kw_only=True)
 class Alarm(AlarmFacts):
-    """An open alarm as the engine holds it: its latest state plus what the rules need to go on."""
-
-    lost_at: float | None = None  # fall alarms: when its track was lost (or the service restarted)
+    """An open alarm as the engine holds it: its latest state."""
 
     @property
     def open(self) -> bool:

@@ -7,6 +7,12 @@ Tables:
 
 One connection, guarded by a lock: the service calls it from the bus dispatcher, the tick
 thread and the HTTP threads.
+
+Faults: a write that fails (disk full, I/O error, read-only file) raises :class:`StoreError`
+naming the file and SQLite's own error; the transaction is rolled back when SQLite has not
+already done it itself (a failed ROLLBACK never hides the error that caused it).  Opening a file
+that is not a database, cannot be read or cannot be written raises :class:`StoreError` too
+(the service turns it into a one-line startup error, exit 2).
 """
 from __future__ import annotations
 
@@ -17,6 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from .lifecycle import OPEN_STATES, AlarmChange
+
+
+class StoreError(RuntimeError):
+    """The alarm store cannot be opened, read or written; the message names the file."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS changes (
@@ -48,14 +58,20 @@ class AlarmStore:
     """``path=":memory:"`` for replays and tests; a file for the service."""
 
     def __init__(self, path: str | Path = ":memory:"):
-        if str(path) != ":memory:":
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
         self.path = str(path)
         self._lock = threading.Lock()
-        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(SCHEMA)
+        try:
+            if self.path != ":memory:":
+                Path(path).parent.mkdir(parents=True, exist_ok=True)
+            self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.executescript(SCHEMA)
+            self._db.execute("PRAGMA quick_check").fetchone()
+            self._db.execute("BEGIN IMMEDIATE")  # a file we may read but not write fails here, at start
+            self._db.execute("ROLLBACK")
+        except (sqlite3.Error, OSError) as exc:
+            raise StoreError(f"alarm store {self.path}: {exc} (check that it is an eldercare alarms.db on a writable disk)") from None
 
     def close(self) -> None:
         with self._lock:
@@ -67,8 +83,8 @@ class AlarmStore:
         doc = json.dumps(change.to_json(), separators=(",", ":"))
         with self._lock:
             db = self._db
-            db.execute("BEGIN IMMEDIATE")
             try:
+                db.execute("BEGIN IMMEDIATE")
                 cid = db.execute("INSERT INTO changes (alarm_id, t, state, change) VALUES (?, ?, ?, ?)",
                                  (change.alarm_id, change.t, change.state, doc)).lastrowid
                 db.execute("""INSERT INTO alarms (alarm_id, kind, room, state, started, created, updated, latest)
@@ -77,14 +93,42 @@ class AlarmStore:
                                                                    latest = excluded.latest""",
                            (change.alarm_id, change.kind, change.room, change.state, change.started, change.t, change.t, cid))
                 db.execute("COMMIT")
-            except BaseException:
-                db.execute("ROLLBACK")
+            except BaseException as exc:
+                self._rollback()
+                if isinstance(exc, (sqlite3.Error, OSError)):
+                    raise StoreError(f"alarm store {self.path}: cannot write: {exc}") from exc
                 raise
         return int(cid)
 
+    def _rollback(self) -> None:
+        """Undo an open transaction; SQLite may have rolled it back already (disk full): then
+        there is nothing to undo, and the error that got us here is the one that counts."""
+        try:
+            if self._db.in_transaction:
+                self._db.execute("ROLLBACK")
+        except sqlite3.Error:
+            pass
+
     def mark_published(self, change_id: int) -> None:
         with self._lock:
-            self._db.execute("UPDATE changes SET published = 1 WHERE id = ?", (change_id,))
+            try:
+                self._db.execute("UPDATE changes SET published = 1 WHERE id = ?", (change_id,))
+            except sqlite3.Error as exc:
+                raise StoreError(f"alarm store {self.path}: cannot write: {exc}") from exc
+
+    def writable(self) -> str | None:
+        """None when a write goes through now, else SQLite's error (a probe that changes nothing durable)."""
+        with self._lock:
+            try:
+                self._db.execute("BEGIN IMMEDIATE")
+                self._db.execute("CREATE TABLE IF NOT EXISTS probe (x)")
+                self._db.execute("INSERT INTO probe VALUES (1)")
+                self._db.execute("DELETE FROM probe")
+                self._db.execute("COMMIT")
+                return None
+            except sqlite3.Error as exc:
+                self._rollback()
+                return str(exc)
 
     # ------------------------------------------------------------------ reads
     def unpublished(self) -> list[tuple[int, AlarmChange]]:

@@ -108,8 +108,8 @@ class CaptureService(Service):
     # ---------------------------------------------------------------- workers
     def start_workers(self) -> None:
         self.feed.start()
-        self.spawn(self._process_loop, f"process:{self.camera}")
-        self.spawn(self._monitor, f"monitor:{self.camera}")
+        self.spawn(self._process_loop, f"process:{self.camera}", heartbeat=True)
+        self.spawn(self._monitor, f"monitor:{self.camera}", heartbeat=True)
 
     def stop_workers(self) -> None:
         self.feed.stop()
@@ -117,6 +117,7 @@ class CaptureService(Service):
     def _monitor(self) -> None:
         next_state = time.monotonic()
         while not self.stopping.wait(0.25):
+            self.beat()
             self.feed.check()
             if time.monotonic() >= next_state:
                 next_state = time.monotonic() + self.state_period_s
@@ -124,6 +125,7 @@ class CaptureService(Service):
 
     def _process_loop(self) -> None:
         while not self.stopping.is_set():
+            self.beat()
             frame = self.feed.take(0.5)
             if frame is not None:
                 self.handle(frame.image, frame.t, frame.n)

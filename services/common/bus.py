@@ -7,8 +7,13 @@
 - Zenoh callbacks only put the raw sample on a bounded queue; one dispatcher thread per
   subscription decodes and calls the handler, so handlers may publish freely (never call
   Zenoh inside a Zenoh callback).
-- Payloads are decoded with :mod:`services.common.messages`; bad payloads are counted per
-  subscription and logged (rate-limited), never raised into the service.
+- Payloads are decoded with :mod:`services.common.messages` within the site's
+  ``reliability.messages`` limits; bad payloads are counted per subscription and logged
+  (rate-limited), never raised into the service (``decode`` raises nothing but DecodeError).
+- A handler that raises is counted and logged; the dispatcher goes on with the next message.
+  Dispatchers are supervised :class:`~services.common.workers.Worker` threads with a heartbeat:
+  one that dies anyway is restarted, and one that is dead or stalled (a handler stuck for longer
+  than ``stall_s``) makes the service not ready until it runs again.
 """
 from __future__ import annotations
 
@@ -23,8 +28,12 @@ from typing import Callable
 
 import zenoh
 
+from . import buspolicy
+from . import keys
+from .config.reliability import MessageLimits
 from .config.site import BusConfig
 from .messages import DecodeError, Message, decode, encode
+from .workers import Supervisor, Worker, beat
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +44,9 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(cfg.mode))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    creds = buspolicy.credentials(cfg)  # this service's own Zenoh user (docs/DEPLOY.md, Bus security)
+    if creds:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps({"user": creds[0], "password": creds[1]}))
     if cfg.connect:
         conf.insert_json5("connect/endpoints", json.dumps(cfg.connect))
     if cfg.listen:
@@ -63,7 +75,8 @@ class _Subscription:
         self.stats = SubscriptionStats()
         self.zsub = None
         self._last_log = 0.0
-        self.thread = threading.Thread(target=self._run, name=f"bus-sub:{key}", daemon=True)
+        self._last_error_log = 0.0
+        self.worker: Worker | None = None
 
     def on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: enqueue only
         item = (str(sample.key_expr), sample.payload.to_bytes())
@@ -81,38 +94,54 @@ class _Subscription:
 
     def _run(self) -> None:
         while True:
-            item = self.queue.get()
+            beat()
+            try:
+                item = self.queue.get(timeout=0.5)
+            except queue.Empty:
+                continue
             if item is None:
                 return
-            key, payload = item
-            try:
-                msg = decode(payload, self.expected)
-            except DecodeError as exc:
-                reason = str(exc)
-                self.stats.rejected[reason.split(":")[0][:60]] += 1
-                self.bus.rejected_total += 1
-                now = time.monotonic()
-                if now - self._last_log > 5.0:
-                    self._last_log = now
-                    log.warning("dropped a bad message on %s: %s (rejected so far: %d)", key, reason, sum(self.stats.rejected.values()))
-                continue
-            try:
-                self.handler(key, msg)
-                self.stats.handled += 1
-            except Exception:  # a handler bug must not kill the subscription
-                self.stats.handler_errors += 1
-                log.exception("handler for %s failed on a %s message", key, msg.KIND)
+            self.dispatch(*item)
+
+    def dispatch(self, key: str, payload: bytes) -> None:
+        """Decode one payload and hand it to the handler; nothing it does escapes."""
+        try:
+            msg = decode(payload, self.expected, self.bus.limits)
+        except DecodeError as exc:
+            reason = str(exc)
+            self.stats.rejected[reason.split(":")[0][:60]] += 1
+            self.bus.rejected_total += 1
+            now = time.monotonic()
+            if now - self._last_log > 5.0:
+                self._last_log = now
+                log.warning("dropped a bad message on %s: %s (rejected so far: %d)", key, reason, sum(self.stats.rejected.values()))
+            return
+        try:
+            self.handler(key, msg)
+            self.stats.handled += 1
+        except Exception:  # a handler bug must not kill the subscription
+            self.stats.handler_errors += 1
+            now = time.monotonic()
+            if now - self._last_error_log > 5.0 or self.stats.handler_errors <= 3:
+                self._last_error_log = now
+                log.exception("handler for %s failed on a %s message (handler errors so far: %d)", key, msg.KIND, self.stats.handler_errors)
 
     def stop(self) -> None:
+        if self.worker is not None:
+            self.worker.stopped = True
         self.queue.put(None)
 
 
 class Bus:
     """One Zenoh session of one service instance."""
 
-    def __init__(self, cfg: BusConfig, name: str = "eldercare"):
+    def __init__(self, cfg: BusConfig, name: str = "eldercare", *, limits: MessageLimits | None = None,
+                 supervisor: Supervisor | None = None):
         self.cfg = cfg
         self.name = name
+        self.limits = limits or MessageLimits()
+        self._own_supervisor = supervisor is None
+        self.supervisor = supervisor or Supervisor()
         self.session: zenoh.Session | None = None
         self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}
         self._subs: list[_Subscription] = []
@@ -183,6 +212,10 @@ class Bus:
             return f"bus: connecting to {where}" + (f" ({self.open_error})" if self.open_error else "")
         if not self.connected():
             return f"bus: no Zenoh router reachable at {', '.join(self.cfg.connect)}"
+        if self._own_supervisor:
+            dead = [r for r in self.supervisor.reasons() if r.startswith("worker bus-sub:")]
+            if dead:
+                return "bus: " + "; ".join(dead)
         return None
 
     def close(self) -> None:
@@ -191,6 +224,8 @@ class Bus:
             subs = list(self._subs)
         for sub in subs:
             sub.stop()
+        if self._own_supervisor:
+            self.supervisor.stop()
         s, self.session = self.session, None
         if s is not None:
             try:
@@ -248,7 +283,7 @@ class Bus:
                   maxsize: int = 256, latest_only: bool = False) -> SubscriptionStats:
         """Call ``handler(key, message)`` on a dispatcher thread for each valid message on ``key``."""
         sub = _Subscription(self, key, handler, expected, maxsize, latest_only)
-        sub.thread.start()
+        sub.worker = self.supervisor.spawn(sub._run, f"bus-sub:{key}", heartbeat=True)
         with self._lock:
             self._subs.append(sub)
             ready = self.session is not None
@@ -259,6 +294,17 @@ class Bus:
     def _declare(self, sub: _Subscription) -> None:
         assert self.session is not None
         sub.zsub = self.session.declare_subscriber(sub.key, sub.on_sample)
+
+    def follow_alive(self, site: str, service: str, alive: dict[str, bool]) -> None:
+        """Keep ``alive[instance]`` up to date from the liveliness tokens of ``service`` (history included)."""
+        if self.session is None:
+            raise RuntimeError("bus is not open")
+
+        def on_sample(sample: zenoh.Sample) -> None:  # Zenoh's thread: a dict update only
+            p = keys.parts(str(sample.key_expr))
+            if len(p) == 5 and p[3] == service:
+                alive[p[4]] = sample.kind == zenoh.SampleKind.PUT
+        self._tokens.append(self.session.liveliness().declare_subscriber(keys.all_alive(site), on_sample, history=True))
 
     def liveliness_token(self, key: str) -> None:
         if self.session is None:
@@ -274,7 +320,8 @@ class Bus:
             "rejected": self.rejected_total,
             "subscriptions": {
                 s.key: {"received": s.stats.received, "handled": s.stats.handled, "overflow": s.stats.overflow,
-                        "rejected": dict(s.stats.rejected), "handler_errors": s.stats.handler_errors}
+                        "rejected": dict(s.stats.rejected), "handler_errors": s.stats.handler_errors,
+                        "dispatcher": s.worker.stats(time.monotonic()) if s.worker else None}
                 for s in self._subs
             },
         }

@@ -22,14 +22,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .messages import DecodeError, Message, message
+from .config.reliability import MessageLimits
+from .messages import DEFAULT_LIMITS, EPOCH_NS, DecodeError, Message, check_value, message
 
 # HSV marginal histogram layout: 16 hue bins (OpenCV hue 0..179), 8 saturation, 8 value bins.
 HIST_BINS = (16, 8, 8)
 HIST_LEN = sum(HIST_BINS)
 CAMERA_STATES = ("online", "offline", "reconnecting")
 ALARM_STATES = ("suspected", "confirmed", "acknowledged", "resolved", "cancelled")
-ALARM_KINDS = ("fall", "zone", "inactivity", "camera_offline")
+ALARM_KINDS = ("fall", "zone", "inactivity", "camera_offline", "not_watching")  # not_watching: services/alarm/watching.py
 
 
 # --------------------------------------------------------------- mask packing
@@ -38,15 +39,53 @@ def pack_masks(masks: np.ndarray) -> bytes:
     return zlib.compress(np.packbits(np.ascontiguousarray(masks, dtype=bool), axis=None).tobytes(), 6)
 
 
+def inflate(blob: bytes, size: int, what: str) -> bytes:
+    """zlib data that must inflate to exactly ``size`` bytes; never inflates more than that (bombs)."""
+    z = zlib.decompressobj()
+    try:
+        raw = z.decompress(blob, size + 1)
+    except zlib.error as exc:
+        raise DecodeError(f"{what} is not zlib data: {exc}") from None
+    if len(raw) != size or z.unconsumed_tail or not z.eof:
+        more = " or more" if len(raw) > size or z.unconsumed_tail else ""
+        raise DecodeError(f"{what} inflates to {len(raw)}{more} bytes, expected {size}")
+    return raw
+
+
 def unpack_masks(blob: bytes, shape: tuple[int, ...]) -> np.ndarray:
     n = int(np.prod(shape))
-    try:
-        raw = zlib.decompress(blob, bufsize=(n + 7) // 8 + 64)
-    except zlib.error as exc:
-        raise DecodeError(f"mask blob is not zlib data: {exc}") from None
-    if len(raw) != (n + 7) // 8:
-        raise DecodeError(f"mask blob holds {len(raw) * 8} bits, expected {n} for shape {shape}")
+    raw = inflate(blob, (n + 7) // 8, f"mask blob (expected {n} bits for shape {shape})")
     return np.unpackbits(np.frombuffer(raw, np.uint8), count=n).astype(bool).reshape(shape)
+
+
+MAX_ALARM_TRACKS = 64
+COORD = (-1e4, 1e4)  # metres: any room coordinate or speed beyond is nonsense
+TRACK_FIELDS: dict[str, tuple[Any, tuple[float, float] | None]] = {
+    "id": (int, (-(2**62), 2**62)), "x": (float, COORD), "y": (float, COORD), "z": (float, COORD),
+    "vx": (float, COORD), "vy": (float, COORD), "vz": (float, COORD), "fitness": (float, (-1e12, 1e12)),
+    "colour": (str, None), "age_s": (float, (0.0, 1e10)), "cameras": (list[str], None), "merged_into": (int | None, (-(2**62), 2**62)),
+}
+BOX = (-(2**16), 2**16)
+COLOUR_MODEL_FIELDS: dict[str, tuple[Any, tuple[float, float] | None]] = {
+    "race": (int, (0, 2**31)), "boxes": (list[list[int]], (0, 255)), "roi": (dict[str, list[int]], BOX),
+    "person": (dict[str, list[int]], BOX), "still": (bool, None),
+}
+
+
+def check_typed(d: Any, spec: dict[str, tuple[Any, tuple[float, float] | None]], where: str, limits: MessageLimits,
+                required: tuple[str, ...] = ()) -> None:
+    """An object inside a message field: known keys typed and ranged, ``required`` present, unknown keys refused."""
+    if not isinstance(d, dict):
+        raise DecodeError(f"{where}: expected an object, got {type(d).__name__}")
+    for k in d:
+        if k not in spec:
+            raise DecodeError(f"{where}: unexpected key {str(k)[:40]!r}")
+    for k in required:
+        if k not in d:
+            raise DecodeError(f"{where}: missing {k!r}")
+    for k, v in d.items():
+        tp, rng = spec[k]
+        check_value(v, tp, f"{where}.{k}", rng, min(limits.max_list, 64), limits)
 
 
 # ----------------------------------------------------------- in-process data
@@ -83,7 +122,7 @@ class ColourModel:
             person = {str(k): tuple(int(x) for x in v) for k, v in d.get("person", {}).items()}
             race = int(d["race"])
             still = d.get("still", False)
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise DecodeError(f"colour model: {exc}") from None
         if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in (*roi.values(), *person.values())):
             raise DecodeError("colour model: boxes need 6 values and rois 4")
@@ -135,16 +174,27 @@ class Masks(Message):
     greyscale: bool = False
     lighting_change: bool = False
     settling: bool = False
+    RANGES: ClassVar[dict[str, tuple[float, float]]] = {
+        "width": (1, 4096), "height": (1, 4096), "grid": (1, 256), "hist_cells": (0, 65535), "races": (0, 2**31),
+        "race_hist": (0, 2**32), "race_cover": (0.0, 1.0)}
+    CAPS: ClassVar[dict[str, str]] = {"races": "max_races", "race_hist": "max_races", "race_cover": "max_races"}
 
-    def validate(self) -> None:
-        if not (0 < self.width <= 4096 and 0 < self.height <= 4096):
-            raise DecodeError(f"masks: bad image size {self.width}x{self.height}")
-        if len(self.grid) != 2 or min(self.grid) < 1:
+    def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
+        if len(self.grid) != 2:
             raise DecodeError("masks: grid must be [cols, rows]")
-        if len(self.race_hist) not in (0, len(self.races)):
-            raise DecodeError("masks: race_hist must have one histogram per race")
+        if len(self.race_hist) not in (0, len(self.races)) or any(len(h) != HIST_LEN for h in self.race_hist):
+            raise DecodeError(f"masks: race_hist must have one histogram of {HIST_LEN} counts per race")
         if len(self.race_cover) not in (0, len(self.races)):
             raise DecodeError("masks: race_cover must have one value per race")
+        if len(set(self.races)) != len(self.races):
+            raise DecodeError("masks: a race is listed twice")
+        bits = self.width * self.height * (1 + len(self.races))
+        if bits > limits.max_mask_bits:
+            raise DecodeError(f"masks: {self.width}x{self.height} with {len(self.races)} races is {bits} mask bits "
+                              f"(at most {limits.max_mask_bits}: reliability.messages.max_mask_bits)")
+        cells = self.grid[0] * self.grid[1]
+        if len(self.hist_cells) > cells or any(c >= cells for c in self.hist_cells):
+            raise DecodeError("masks: histogram cells outside the grid")
 
     @classmethod
     def from_frame(cls, frame: MaskFrame, room: str, **header: Any) -> "Masks":
@@ -169,12 +219,9 @@ class Masks(Message):
         cols, rows = self.grid
         hist = np.zeros((rows * cols, HIST_LEN), np.uint16)
         if self.hist_cells:
-            try:
-                raw = zlib.decompress(self.hist)
-            except zlib.error as exc:
-                raise DecodeError(f"masks: histogram blob is not zlib data: {exc}") from None
+            raw = inflate(self.hist, len(self.hist_cells) * HIST_LEN * 2, "masks: histogram blob")
             vals = np.frombuffer(raw, "<u2")
-            if vals.size != len(self.hist_cells) * HIST_LEN or max(self.hist_cells) >= rows * cols or min(self.hist_cells) < 0:
+            if max(self.hist_cells) >= rows * cols or min(self.hist_cells) < 0:
                 raise DecodeError("masks: histogram table does not match its cells")
             hist[self.hist_cells] = vals.reshape(-1, HIST_LEN)
         shape = (self.height, self.width)
@@ -202,8 +249,9 @@ class CameraState(Message):
     fps: float = 0.0
     last_frame_age_s: float | None = None
     reconnects: int = 0
+    RANGES: ClassVar[dict[str, tuple[float, float]]] = {"fps": (0.0, 1000.0), "last_frame_age_s": (0.0, 1e10), "reconnects": (0, 2**62)}
 
-    def validate(self) -> None:
+    def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
         if self.state not in CAMERA_STATES:
             raise DecodeError(f"camera-state: state {self.state!r} is not one of {', '.join(CAMERA_STATES)}")
 
@@ -217,10 +265,14 @@ class ColourModels(Message):
     room: str = ""
     races: list[dict] = field(default_factory=list)
 
+    CAPS: ClassVar[dict[str, str]] = {"races": "max_races"}
+
     def models(self) -> list[ColourModel]:
         return [ColourModel.from_dict(d) for d in self.races]
 
-    def validate(self) -> None:
+    def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
+        for i, d in enumerate(self.races):
+            check_typed(d, COLOUR_MODEL_FIELDS, f"colour-models: races[{i}]", limits, required=("race", "boxes"))
         self.models()
 
 
@@ -273,15 +325,13 @@ class Tracks(Message):
     iteration: int = 0
     tracks: list[dict] = field(default_factory=list)
     lost: list[dict] = field(default_factory=list)
+    RANGES: ClassVar[dict[str, tuple[float, float]]] = {"iteration": (0, 2**62)}
+    CAPS: ClassVar[dict[str, str]] = {"tracks": "max_tracks", "lost": "max_tracks"}
 
-    def validate(self) -> None:
-        for d in (*self.tracks, *self.lost):
-            if not isinstance(d, dict):
-                raise DecodeError("tracks: every track must be an object")
-            t = Track.from_dict(d)
-            for k in ("x", "y", "z"):
-                if not isinstance(getattr(t, k), (int, float)) or not np.isfinite(getattr(t, k)):
-                    raise DecodeError(f"tracks: track {t.id}: {k} must be a finite number")
+    def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
+        for what, items in (("tracks", self.tracks), ("lost", self.lost)):
+            for i, d in enumerate(items):
+                check_typed(d, TRACK_FIELDS, f"tracks: {what}[{i}]", limits, required=("id", "x", "y", "z"))
 
     def track_list(self) -> list[Track]:
         return [Track.from_dict(d) for d in self.tracks]
@@ -302,6 +352,7 @@ class AlarmEvent(Message):
     state: str = "suspected"
     reason: str = ""
     track_id: int | None = None
+    track_ids: list[int] = field(default_factory=list)  # fall alarms: every track that carried it, in order
     x: float | None = None
     y: float | None = None
     z: float | None = None
@@ -309,11 +360,18 @@ class AlarmEvent(Message):
     person: str | None = None  # display name, if known
     zone: str | None = None
     camera: str | None = None
+    RANGES: ClassVar[dict[str, tuple[float, float]]] = {
+        "started_ns": EPOCH_NS, "x": (-1e4, 1e4), "y": (-1e4, 1e4), "z": (-1e4, 1e4), "track_id": (-(2**62), 2**62),
+        "track_ids": (-(2**62), 2**62)}
+    CAPS: ClassVar[dict[str, str]] = {"track_ids": "max_tracks"}
 
-    def validate(self) -> None:
+    def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
+        track_ids = getattr(self, "track_ids", None)  # the fall rewrite adds it: an optional list of at most 64 ints
+        if track_ids is not None:
+            check_value(track_ids, list[int], "alarm: field 'track_ids'", self.RANGES["track_ids"], MAX_ALARM_TRACKS, limits)
         if self.state not in ALARM_STATES:
             raise DecodeError(f"alarm: state {self.state!r} is not one of {', '.join(ALARM_STATES)}")
         if self.kind not in ALARM_KINDS:
             raise DecodeError(f"alarm: kind {self.kind!r} is not one of {', '.join(ALARM_KINDS)}")
-        if not self.alarm_id:
-            raise DecodeError("alarm: alarm_id is empty")
+        if not self.alarm_id or len(self.alarm_id) > 200:
+            raise DecodeError("alarm: alarm_id must be 1 to 200 characters")

@@ -7,10 +7,18 @@ Every service exposes
 - ``GET /metrics`` Prometheus text.
 It also holds a Zenoh liveliness token ``eldercare/<site>/alive/<service>/<instance>`` and
 publishes its status on ``eldercare/<site>/status/<service>/<instance>`` every few seconds.
+
+Reliability (docs/RELIABILITY.md): every worker and bus dispatcher is a supervised thread
+(:mod:`.workers`): one that dies is restarted, and while any is dead or stalled ``/readyz``
+answers 503 naming it; ``/status`` lists every worker with its last heartbeat.  Every request
+passes :class:`.httpguard.Guard` (Host allow-list, body cap, bearer token before the body).
+A service that cannot start (a weak token, an unusable store) raises :class:`StartupError`:
+one line on stderr naming what is wrong, exit status 2.
 """
 from __future__ import annotations
 
 import logging
+import sys
 import threading
 import time
 from contextlib import asynccontextmanager
@@ -22,12 +30,31 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
-from . import keys
+from . import keys, secrets
 from .bus import Bus
 from .config.site import BusConfig, Site
+from .httpguard import Guard, site_hosts
 from .messages import ServiceStatus
+from .workers import Supervisor, Worker, beat
 
 log = logging.getLogger(__name__)
+
+
+class StartupError(SystemExit):
+    """The service cannot start; ``message`` says why and names the file or secret. Exit status 2."""
+
+    def __init__(self, message: str):
+        super().__init__(2)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def fail_start(message: str) -> "StartupError":
+    """Print ``message`` (one line on stderr); return the StartupError to raise."""
+    print(f"eldercare: cannot start: {message}", file=sys.stderr)
+    return StartupError(message)
 
 
 class _Collector:
@@ -50,6 +77,7 @@ class Service:
 
     name = "service"
     status_period_s = 2.0
+    tokens: tuple[str, ...] = ()  # bearer-token secrets this service uses: refused at start when weak
 
     def __init__(self, site: Site, instance: str, host: str, port: int, bus_cfg: BusConfig | None = None):
         keys.chunk(instance, "instance")
@@ -57,13 +85,19 @@ class Service:
         self.instance = instance
         self.host = host
         self.port = port
-        self.bus = Bus(bus_cfg or site.bus, f"{self.name}/{instance}")
+        rel = site.reliability
+        for name in self.tokens:
+            problem = secrets.token_problem(name, rel.http.min_token_chars)
+            if problem:
+                raise fail_start(problem)
+        self.supervisor = Supervisor(rel.supervision.stall_s, rel.supervision.restart_delay_s)
+        self.bus = Bus(bus_cfg or site.bus, f"{self.name}/{instance}", limits=rel.messages, supervisor=self.supervisor)
+        self._hosts = site_hosts(site) | ({host.lower()} if host else set())
         self.started = time.time()
         self.stopping = threading.Event()
         self.registry = CollectorRegistry(auto_describe=True)
         self.registry.register(_Collector(self))
         self._seq = 0
-        self._threads: list[threading.Thread] = []
         self.app = self._make_app()
 
     # ----------------------------------------------------------------- hooks
@@ -95,23 +129,28 @@ class Service:
     def add_routes(self, app: FastAPI) -> None:
         """Add the service's own REST endpoints."""
 
-    # --------------------------------------------------------------- helpers
-    def spawn(self, target, name: str) -> threading.Thread:
-        t = threading.Thread(target=self._guard(target, name), name=name, daemon=True)
-        self._threads.append(t)
-        t.start()
-        return t
+    def protected(self, scope: dict) -> bool:
+        """Whether a request (its ASGI scope) needs the bearer token (checked before its body is read)."""
+        return False
 
-    def _guard(self, target, name):
-        def run():
-            while not self.stopping.is_set():
-                try:
-                    target()
-                    return
-                except Exception:
-                    log.exception("%s: worker %s crashed; restarting it in 1 s", self.name, name)
-                    self.stopping.wait(1.0)
-        return run
+    def bearer_token(self) -> str | None:
+        """The API token, or None when none can be used (not configured, or its file unreadable: readiness says which)."""
+        if "api_token" not in self.tokens:
+            return None
+        try:
+            return secrets.secret("api_token")
+        except secrets.SecretError:
+            return None
+
+    # --------------------------------------------------------------- helpers
+    def spawn(self, target, name: str, *, heartbeat: bool = False, stall_s: float | None = None) -> Worker:
+        """Start a supervised worker thread.  ``heartbeat=True``: a loop that calls :func:`beat`
+        (``self.beat()``) at least every ``stall_s`` (default ``reliability.supervision.stall_s``)."""
+        return self.supervisor.spawn(target, name, heartbeat=heartbeat, stall_s=stall_s)
+
+    @staticmethod
+    def beat() -> None:
+        beat()
 
     def next_seq(self) -> int:
         self._seq += 1
@@ -122,6 +161,11 @@ class Service:
         bus_reason = self.bus.readiness()
         if bus_reason:
             out.append(bus_reason)
+        out.extend(self.supervisor.reasons())
+        for name in self.tokens:
+            problem = secrets.token_problem(name, self.site.reliability.http.min_token_chars)
+            if problem:
+                out.append(problem)
         out.extend(self.readiness())
         return out
 
@@ -135,6 +179,8 @@ class Service:
             "reasons": reasons,
             "uptime_s": round(time.time() - self.started, 1),
             "bus": self.bus.stats(),
+            "workers": self.supervisor.stats(),
+            "http_refused": dict(self.guard.refused) if self.guard else {},
             **self.details(),
         }
 
@@ -168,7 +214,12 @@ class Service:
 
     def _publish_status(self) -> None:
         key = keys.status(self.site.site, self.name, self.instance)
-        while not self.stopping.wait(self.status_period_s):
+        next_at = time.monotonic() + self.status_period_s
+        while not self.stopping.wait(min(self.status_period_s, 1.0, max(0.01, next_at - time.monotonic()))):
+            beat()
+            if time.monotonic() < next_at:
+                continue
+            next_at = time.monotonic() + self.status_period_s
             if not self.bus.is_open:
                 continue
             st = self.status()
@@ -181,11 +232,12 @@ class Service:
     def start(self) -> None:
         self.bus.open_in_background()
         self.spawn(self._on_open, "bus-ready")
-        self.spawn(self._publish_status, "status")
+        self.spawn(self._publish_status, "status", heartbeat=True)
         self.start_workers()
 
     def stop(self) -> None:
         self.stopping.set()
+        self.supervisor.stop()
         try:
             self.stop_workers()
         finally:
@@ -221,9 +273,26 @@ class Service:
             return Response(generate_latest(self.registry), media_type="text/plain; version=0.0.4; charset=utf-8")
 
         self.add_routes(app)
+        self.guard: Guard | None = None
+
+        def guarded(asgi):
+            self.guard = Guard(asgi, allowed_hosts=lambda: self._hosts, max_body=lambda: self.site.reliability.http.max_body_bytes,
+                               protected=self.protected, token=self.bearer_token)
+            return self.guard
+        app.add_middleware(_GuardFactory, make=guarded)
         return app
 
     def serve(self) -> None:
         """Run until SIGINT/SIGTERM (uvicorn handles the signals and runs the lifespan)."""
         config = uvicorn.Config(self.app, host=self.host, port=self.port, log_level="warning", access_log=False)
         uvicorn.Server(config).run()
+
+
+class _GuardFactory:
+    """Starlette builds its middleware stack lazily; this hands the built Guard back to the service."""
+
+    def __init__(self, app, make):
+        self.inner = make(app)
+
+    async def __call__(self, scope, receive, send):
+        await self.inner(scope, receive, send)

@@ -16,7 +16,7 @@ from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from ..common import keys
 from ..common.config import Site
-from ..common.messages import Message
+from ..common.messages import DecodeError, Message
 from ..common.schema import CameraState, ColourModels, MaskFrame, Masks, Tracks
 from ..common.service import Service
 from .core import TrackerCore
@@ -64,7 +64,12 @@ class TrackerService(Service):
             self.bad_masks += 1
             log.warning("tracker %s: camera %s sends %dx%d masks, its calibration is %dx%d", self.room.id, msg.camera, msg.width, msg.height, w, h)
             return
-        frame = msg.to_frame()
+        try:
+            frame = msg.to_frame()  # inflates the masks, capped at the declared size
+        except DecodeError as exc:
+            self.bad_masks += 1
+            log.warning("tracker %s: masks from %s cannot be unpacked: %s", self.room.id, msg.camera, exc)
+            return
         with self._lock:
             self._latest[msg.camera] = (time.monotonic(), frame)
         self._new.set()
@@ -75,7 +80,7 @@ class TrackerService(Service):
 
     # -------------------------------------------------------------- worker
     def start_workers(self) -> None:
-        self.spawn(self._run, "tracker")
+        self.spawn(self._run, "tracker", heartbeat=True)
 
     def _current(self) -> dict[str, MaskFrame | None]:
         now = time.monotonic()
@@ -87,6 +92,7 @@ class TrackerService(Service):
         period = 1.0 / self.rate
         next_t = time.monotonic()
         while not self.stopping.is_set():
+            self.beat()
             self._new.wait(timeout=period)
             self._new.clear()
             now = time.monotonic()

@@ -9,7 +9,7 @@ from services.common.config import load_site
 
 from .streams import Person, fall, stream
 
-TOKEN = "correct horse battery staple"
+TOKEN = "correct horse battery staple, stapled"
 
 
 @pytest.fixture

@@ -42,12 +42,12 @@ def test_malformed_and_unknown_version_tracks_are_counted_and_dropped_and_the_se
             peer.publish(KEY, payload)
         peer.publish(keys.tracks("grandma-flat", "attic"), good)
         sub = lambda: srv.get("/status").json()["bus"]["subscriptions"][keys.all_tracks("grandma-flat")]  # noqa: E731
-        wait_until(lambda: sum(sub()["rejected"].values()) == 3)
-        wait_until(lambda: sum(srv.get("/status").json()["inputs"]["rejected"].values()) == 2)
+        wait_until(lambda: sum(sub()["rejected"].values()) == 4)  # the string id is a decode error now (typed fields)
+        wait_until(lambda: sum(srv.get("/status").json()["inputs"]["rejected"].values()) == 1)
         rejected = sub()["rejected"]
         assert any("schema version 2 is not supported" in r for r in rejected), rejected
-        assert srv.get("/status").json()["inputs"]["rejected"] == {"track id must be an integer": 1, "tracks: unknown room": 1}
-        assert 'eldercare_bus_rejected_total{instance="main",service="alarm"} 3.0' in srv.get("/metrics").text
+        assert srv.get("/status").json()["inputs"]["rejected"] == {"tracks: unknown room": 1}
+        assert 'eldercare_bus_rejected_total{instance="main",service="alarm"} 4.0' in srv.get("/metrics").text
         assert sub()["handler_errors"] == 0
         # still running: a fall right after is suspected
         feed([Person(2, (2.5, 1.5), fall(at=0.5))], until=3.0)

@@ -1,5 +1,6 @@
 """The SQLite history: on disk before publishing, open alarms back after a restart, queries."""
 import sqlite3
+from pathlib import Path
 
 from services.alarm.lifecycle import AlarmChange
 from services.alarm.store import AlarmStore
@@ -51,3 +52,37 @@ def test_query_filters_by_state_room_kind_and_time():
     a = store.get("a")
     assert a["state"] == "confirmed" and a["created"] == 10.0 and a["t"] == 70.0
     assert store.get("nope") is None
+
+
+FULL_DISK = """
+import resource, sys
+from services.alarm.lifecycle import AlarmChange
+from services.alarm.store import AlarmStore, StoreError
+store = AlarmStore(sys.argv[1])
+c = dict(alarm_id="a-1", kind="fall", room="living", started=1.0, reason="on the floor")
+store.record(AlarmChange(state="suspected", t=1.0, **c))
+resource.setrlimit(resource.RLIMIT_FSIZE, (0, resource.RLIM_INFINITY))  # the disk is full from here on
+try:
+    store.record(AlarmChange(state="confirmed", t=2.0, **c))
+    print("NO ERROR")
+except StoreError as exc:
+    print("StoreError:", exc)
+print("writable:", store.writable())
+resource.setrlimit(resource.RLIMIT_FSIZE, (resource.RLIM_INFINITY, resource.RLIM_INFINITY))
+store.record(AlarmChange(state="confirmed", t=3.0, **c))
+print("history:", [h["state"] for h in store.history("a-1")], "writable:", store.writable())
+"""
+
+
+def test_a_write_on_a_full_disk_raises_the_disk_s_error_naming_the_file_not_the_rollback_s(tmp_path):
+    """SQLite rolls the transaction back itself on an I/O error; the ROLLBACK after it used to raise
+    "no transaction is active" and hide the real error."""
+    import subprocess
+    import sys
+    db = tmp_path / "alarms.db"
+    out = subprocess.run([sys.executable, "-c", FULL_DISK, str(db)], capture_output=True, text=True, timeout=60,
+                         cwd=Path(__file__).resolve().parents[2]).stdout
+    assert f"StoreError: alarm store {db}: cannot write: disk I/O error" in out, out
+    assert "no transaction is active" not in out and "NO ERROR" not in out
+    assert "writable: disk I/O error" in out
+    assert "history: ['suspected', 'confirmed'] writable: None" in out  # the store works again once the disk has room

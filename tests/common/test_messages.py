@@ -57,7 +57,7 @@ def _tamper(payload: bytes, **changes) -> bytes:
         (_tamper(encode(Sample()), seq="x"), "integer t and seq"),
         (_tamper(encode(Sample(mask=b"abc")), blobs=[5]), "do not match"),
         (_tamper(encode(Sample()), body={"colour": 1}), "unexpected field 'colour'"),
-        (_tamper(encode(ServiceStatus()), body={"ready": "yes"}), "ready a boolean"),
+        (_tamper(encode(ServiceStatus()), body={"ready": "yes"}), "field 'ready' must be true or false"),
     ],
 )
 def test_bad_payloads_are_rejected_with_a_reason(payload, reason):

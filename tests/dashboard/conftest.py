@@ -6,7 +6,7 @@ from alarm.streams import example_dict
 from helpers.procs import free_port
 from services.common.config import load_site
 
-TOKEN = "dashboard-test-token-4f1c"
+TOKEN = "dashboard-test-token-4f1c-0123456789abcdef"
 FURNITURE = [{"id": "sofa", "kind": "sofa", "min": [0.4, 3.05], "max": [2.4, 3.95]},
              {"id": "table", "kind": "table", "min": [2.6, 0.5], "max": [3.8, 1.3]}]
 

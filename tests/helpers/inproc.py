@@ -9,11 +9,11 @@ import uvicorn
 
 
 class ServerThread:
-    def __init__(self, service):
+    def __init__(self, service, host: str = "127.0.0.1"):
         self.service = service
-        self.server = uvicorn.Server(uvicorn.Config(service.app, host="127.0.0.1", port=service.port, log_level="warning"))
+        self.server = uvicorn.Server(uvicorn.Config(service.app, host=host, port=service.port, log_level="warning"))
         self.thread = threading.Thread(target=self.server.run, daemon=True)
-        self.url = f"http://127.0.0.1:{service.port}"
+        self.url = f"http://{host}:{service.port}"
 
     def __enter__(self):
         self.thread.start()

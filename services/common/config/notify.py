@@ -8,7 +8,7 @@ from pydantic import Field, field_validator, model_validator
 from .base import Model
 
 Channel = Literal["sms", "call", "webhook", "console"]
-AlarmKind = Literal["fall", "zone", "inactivity", "camera_offline"]
+AlarmKind = Literal["fall", "zone", "inactivity", "camera_offline", "not_watching"]
 
 
 class Contact(Model):
@@ -48,7 +48,8 @@ class KindPolicy(Model):
 
 def _default_policies() -> dict[str, KindPolicy]:
     return {"fall": KindPolicy(), "zone": KindPolicy(), "inactivity": KindPolicy(),
-            "camera_offline": KindPolicy(mode="technical", calls=False)}
+            "camera_offline": KindPolicy(mode="technical", calls=False),
+            "not_watching": KindPolicy(calls=False)}  # a room nobody watches: escalated by SMS until acknowledged
 
 
 class Escalation(Model):
@@ -68,11 +69,14 @@ class NotifyConfig(Model):
     public_base_url: str | None = Field(None, description="Public URL of the notify service, for Twilio callbacks and MMS maps.")
     alarm_api_url: str | None = Field(None, description="URL of the alarm service (keypad acknowledgement); default http://<services.alarm host>:<port>.")
     languages: dict[str, dict[str, str]] = Field(default_factory=dict, description="Message templates per language (override the built-in en/es texts).")
-    resident: str | None = Field(None, description="Who lives here, for the messages when the alarm names nobody (e.g. 'Grandma Rosa').")
+    resident: str | None = Field(None, description="Who lives here, as the messages name them (e.g. 'Grandma Rosa'); notify never takes a name from the bus.")
     mms_map: bool = Field(True, description="With public_base_url: attach a drawn top-down map of the room (never a camera image) to alarm SMS.")
     call_repeats: int = Field(2, ge=1, le=5, description="Times a voice call speaks the message.")
     gather_timeout_s: int = Field(8, ge=1, le=60, description="Seconds a call waits for the keypad after the message.")
     request_timeout_s: float = Field(10.0, gt=0.0, description="Timeout of one request to Twilio, a webhook or the alarm service.")
+    closing_check_s: float = Field(600.0, gt=0.0, description="A cancel, resolve or acknowledgement from the bus stops an escalation only once "
+                                   "the alarm service's REST API confirms it; while the API cannot be asked the escalation goes on, and the "
+                                   "event is asked about again for this long, then dropped (the alarm stays escalated).")
     retry_initial_s: float = Field(1.0, gt=0.0, description="First retry delay after 429, 5xx or a network error; doubles each attempt.")
     retry_max_s: float = Field(120.0, gt=0.0, description="Largest retry delay.")
     max_attempts: int = Field(12, ge=1, description="Attempts of one notification before it is recorded as failed.")

@@ -10,7 +10,9 @@ from pydantic import Field, field_validator, model_validator
 from ..camera import Camera
 from .base import Model
 from .capture import CaptureParams
+from .mqtt import MqttConfig
 from .notify import Contact, Escalation, NotifyConfig
+from .reliability import Reliability
 from .rules import Rules, Zone
 from .tracker import TrackerParams
 
@@ -135,6 +137,8 @@ class BusConfig(Model):
     connect: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     listen: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
+    user: str | None = Field(None, min_length=1, pattern=r"^[^:\s]+$", description="Zenoh user of this session (transport.auth.usrpwd); normally unset here (one site file serves every service) and given per service by ELDERCARE_BUS_USER (docs/DEPLOY.md, Bus security).")
+    password_file: str | None = Field(None, min_length=1, description="File holding the bus user's password (default: the secret bus_password); for tools and tests, never the password itself.")
 
     @field_validator("connect", "listen")
     @classmethod
@@ -157,6 +161,7 @@ class Services(Model):
     tracker: ServiceEndpoint = ServiceEndpoint(port=8200)
     alarm: ServiceEndpoint = ServiceEndpoint(port=8300)
     notify: ServiceEndpoint = ServiceEndpoint(port=8400)
+    mqtt: ServiceEndpoint = ServiceEndpoint(port=8500)
 
 
 class Storage(Model):
@@ -174,6 +179,8 @@ class Site(Model):
     contacts: list[Contact] = Field(default_factory=list)
     escalation: Escalation = Escalation()
     notify: NotifyConfig = NotifyConfig()
+    mqtt: MqttConfig = Field(default_factory=MqttConfig, description="Home Assistant over MQTT (docs/HOME_ASSISTANT.md); off by default.")
+    reliability: Reliability = Field(default_factory=Reliability, description="Message limits, HTTP hardening, supervision, room watching (docs/RELIABILITY.md).")
 
     # set by load_site, not part of the YAML
     _base_dir: Path = Path(".")
