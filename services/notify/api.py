@@ -6,13 +6,14 @@ or wrong ``X-Twilio-Signature`` gets 403.
 """
 from __future__ import annotations
 
-import hmac
 from typing import TYPE_CHECKING
 from urllib.parse import parse_qsl
 
 from fastapi import FastAPI, HTTPException, Query, Request, Response
 from twilio.request_validator import RequestValidator
 from twilio.twiml.voice_response import VoiceResponse
+
+from services.common.httpguard import tokens_equal
 
 from .maps import draw_map
 
@@ -65,9 +66,18 @@ def add_routes(app: FastAPI, svc: "NotifyService") -> None:
         vr = VoiceResponse()
         lang = svc.core.by_id[contact].language if contact in svc.core.by_id else "en"
         voice = svc.texts.template(lang, "voice")
+        if contact not in svc.core.by_id:
+            vr.say(svc.texts.template(lang, "call_unknown_contact"), language=voice)
+            return twiml_response(vr)
+        case = svc.core.cases.get(alarm)
+        if case is None or case.state != "confirmed":
+            vr.say(svc.texts.template(lang, "call_closed"), language=voice)
+            return twiml_response(vr)
         if params.get("Digits") == "1":
-            svc.acknowledge(alarm, contact)
-            vr.say(svc.texts.template(lang, "call_thanks"), language=voice)
+            if svc.acknowledge(alarm, contact):
+                vr.say(svc.texts.template(lang, "call_thanks"), language=voice)
+            else:
+                vr.say(svc.texts.template(lang, "call_closed"), language=voice)
             return twiml_response(vr)
         again = f"{svc.cfg.public_base_url.rstrip('/')}{request.url.path}?{request.url.query}"
         gather = vr.gather(num_digits=1, action=again, method="POST", timeout=svc.cfg.gather_timeout_s)
@@ -78,7 +88,7 @@ def add_routes(app: FastAPI, svc: "NotifyService") -> None:
              response_class=Response)
     def alarm_map(alarm_id: str, token: str = Query(...)):
         case = svc.core.cases.get(alarm_id)
-        if case is None or not svc.auth_token or not hmac.compare_digest(token, svc.map_token(alarm_id)):
+        if case is None or not svc.auth_token or not tokens_equal(token, svc.map_token(alarm_id)):
             raise HTTPException(404, "no such map")
         try:
             room = svc.site.room(case.room)

@@ -17,14 +17,17 @@ refuses a key twice, so re-deriving the same notification (after a restart) send
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass, field
 from typing import Any
 
 from services.common.config.notify import Contact, Escalation
 from services.common.schema import AlarmEvent
 
-from .texts import Texts
+from .texts import NAMES, Texts
+from .trust import why_text
 
+log = logging.getLogger(__name__)
 OPEN = ("confirmed", "acknowledged")
 CLOSING = ("acknowledged", "resolved", "cancelled")
 ALARM_API = "alarm-api"  # pseudo channel: the keypad acknowledgement sent to the alarm service
@@ -84,15 +87,19 @@ class Escalator:
     """Escalation policy of one site. ``cases`` and ``take_dirty`` are what the shell persists."""
 
     def __init__(self, contacts: list[Contact], escalation: Escalation, texts: Texts,
-                 room_names: dict[str, str] | None = None, resident: str | None = None):
+                 room_names: dict[str, str] | None = None, resident: str | None = None,
+                 places: dict[str, tuple[frozenset[str], frozenset[str]]] | None = None):
+        """``places``: room id -> (its zone ids, its camera ids) in the site: what a text may name."""
         self.contacts = list(contacts)
         self.by_id = {c.id: c for c in self.contacts}
         self.escalation = escalation
         self.texts = texts
         self.room_names = room_names or {}
         self.resident = resident
+        self.places = places
         self.cases: dict[str, Case] = {}
         self._dirty: set[str] = set()
+        self.broken: dict[str, int] = {}  # alarm id -> failures of its escalation (logged, isolated)
 
     # ------------------------------------------------------------ inputs
     def load(self, cases: list[Case]) -> None:
@@ -130,11 +137,17 @@ class Escalator:
         return []
 
     def tick(self, now: float) -> list[Notification]:
-        """Start the next step of every escalation whose step timed out."""
+        """Start the next step of every escalation whose step timed out.  One case that fails
+        (a bug, a broken event) is logged and left alone; it never holds back the others."""
         out: list[Notification] = []
-        for case in self.cases.values():
+        for case in list(self.cases.values()):
             if case.escalating and now >= case.step_started + self.escalation.step_timeout_s:
-                out += self._advance(case, now)
+                try:
+                    out += self._advance(case, now)
+                except Exception:  # noqa: BLE001 - per-alarm isolation
+                    self.broken[case.alarm_id] = self.broken.get(case.alarm_id, 0) + 1
+                    case.step_started = now  # tried again at the next step deadline, not in a tight loop
+                    log.exception("alarm %s: its escalation step failed; the other alarms go on", case.alarm_id)
         return out
 
     # ----------------------------------------------------------- queries
@@ -207,16 +220,31 @@ class Escalator:
         if not channels and sms_fallback and contact.phone and [contact.id, "sms"] not in case.dead:
             channels = ["sms"]  # a calls-only contact hears that it is over by SMS, not by a call
         template = case.kind if purpose in ("alarm", "technical") else purpose
-        text = self._render(case, contact, template)
+        if f"{case.kind}_{purpose}" in NAMES:  # e.g. not_watching_resolved: "watching again"
+            template = f"{case.kind}_{purpose}"
+        try:
+            text = self._render(case, contact, template)
+        except Exception:  # noqa: BLE001 - a text we cannot render must not stop the notification
+            log.exception("alarm %s: cannot render %r; sending a plain text", case.alarm_id, template)
+            text = f"eldercare {case.kind.replace('_', ' ')} {purpose} in {case.room or 'every room'}: please check now."
         if channels and contact.id not in case.notified:
             case.notified.append(contact.id)
         return [Notification(case.alarm_id, step, contact.id, ch, purpose, text, contact.language,
                              {"kind": case.kind, "room": case.room}) for ch in channels]
 
     def _render(self, case: Case, contact: Contact, template: str) -> str:
+        """Only the site's names and the alarm's typed fields (services/notify/trust.py): no free text from the bus."""
         ev = case.event
         by = self.by_id[case.acked_by].name if case.acked_by in self.by_id else None
+        room = self.room_names.get(case.room) or self.texts.template(contact.language, "every_room")
+        zones, cameras = (None, None) if self.places is None else self.places.get(case.room, (frozenset(), frozenset()))
+        zone, camera = ev.get("zone"), ev.get("camera")
+        if self.places is not None:
+            zone = zone if zone in zones else None
+            camera = camera if camera in cameras else None
+        every_camera = frozenset().union(*(c for _, c in self.places.values())) if self.places else frozenset()
         return self.texts.render(
-            contact.language, template, who=ev.get("person") or self.resident,
-            room=self.room_names.get(case.room, case.room), since=self.texts.since(ev.get("started_ns") or ev.get("t_ns") or 0),
-            zone=ev.get("zone"), camera=ev.get("camera"), by=by or self.texts.template(contact.language, "someone"))
+            contact.language, template, who=self.resident,
+            room=room, since=self.texts.since(ev.get("started_ns") or ev.get("t_ns") or 0),
+            zone=zone, camera=camera, by=by or self.texts.template(contact.language, "someone"),
+            why=why_text(ev.get("reason"), cameras if cameras else every_camera))

@@ -24,6 +24,10 @@ from typing import Any, Iterable
 
 from .escalation import Case, Notification
 
+
+class OutboxError(RuntimeError):
+    """The outbox cannot be opened or written (disk full, I/O error); the message names the file."""
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS notifications (
     id INTEGER PRIMARY KEY,
@@ -82,13 +86,41 @@ class Row:
 class Outbox:
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None, timeout=30)
         self._lock = threading.Lock()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None, timeout=30)
+            with self._lock:
+                self._db.execute("PRAGMA journal_mode=WAL")
+                self._db.execute("PRAGMA synchronous=FULL")  # a row is on disk before the send starts
+                self._db.executescript(SCHEMA)
+                self._db.execute("PRAGMA quick_check").fetchone()
+                self._db.execute("BEGIN IMMEDIATE")  # readable but not writable: refused here, at start
+                self._db.execute("ROLLBACK")
+        except (sqlite3.Error, OSError) as exc:
+            raise OutboxError(f"outbox {self.path}: {exc} (check that it is an eldercare outbox.db on a writable disk)") from None
+
+    def _rollback(self) -> None:
+        """Undo an open transaction unless SQLite already did (disk full): the first error is the one that counts."""
+        try:
+            if self._db.in_transaction:
+                self._db.execute("ROLLBACK")
+        except sqlite3.Error:
+            pass
+
+    def _write(self, fn):
+        """Run ``fn`` in one transaction; any SQLite or OS error becomes an OutboxError naming the file."""
         with self._lock:
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=FULL")  # a row is on disk before the send starts
-            self._db.executescript(SCHEMA)
+            try:
+                self._db.execute("BEGIN IMMEDIATE")
+                out = fn()
+                self._db.execute("COMMIT")
+                return out
+            except BaseException as exc:
+                self._rollback()
+                if isinstance(exc, (sqlite3.Error, OSError)):
+                    raise OutboxError(f"outbox {self.path}: cannot write: {exc}") from exc
+                raise
 
     def close(self) -> None:
         with self._lock:
@@ -102,41 +134,39 @@ class Outbox:
     def record(self, notifications: list[Notification], cases: list[Case], now: float) -> list[int]:
         """Queue notifications (a key already there is ignored) and store cases, atomically.
         Returns the ids of the rows that are new."""
-        new = []
-        with self._lock:
-            self._db.execute("BEGIN IMMEDIATE")
-            try:
-                for n in notifications:
-                    cur = self._db.execute(
-                        "INSERT OR IGNORE INTO notifications (alarm_id, step, contact, channel, purpose, language, text, data,"
-                        " state, next_attempt, created, updated) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
-                        (*n.key, n.purpose, n.language, n.text, json.dumps(n.data), now, now, now))
-                    if cur.rowcount:
-                        new.append(cur.lastrowid)
-                for c in cases:
-                    self._db.execute("INSERT OR REPLACE INTO cases (alarm_id, data, updated) VALUES (?, ?, ?)",
-                                     (c.alarm_id, json.dumps(c.to_dict()), now))
-                self._db.execute("COMMIT")
-            except BaseException:
-                self._db.execute("ROLLBACK")
-                raise
-        return new
+        def write():
+            new = []
+            for n in notifications:
+                cur = self._db.execute(
+                    "INSERT OR IGNORE INTO notifications (alarm_id, step, contact, channel, purpose, language, text, data,"
+                    " state, next_attempt, created, updated) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'pending', ?, ?, ?)",
+                    (*n.key, n.purpose, n.language, n.text, json.dumps(n.data), now, now, now))
+                if cur.rowcount:
+                    new.append(cur.lastrowid)
+            for c in cases:
+                self._db.execute("INSERT OR REPLACE INTO cases (alarm_id, data, updated) VALUES (?, ?, ?)",
+                                 (c.alarm_id, json.dumps(c.to_dict()), now))
+            return new
+        return self._write(write)
 
     def claim_due(self, now: float, limit: int = 1) -> list[Row]:
         """Take up to ``limit`` due pending rows and mark them ``sending`` (attempts + 1)."""
-        with self._lock:
-            self._db.execute("BEGIN IMMEDIATE")
+        def claim():
             rows = self._select("state = 'pending' AND next_attempt <= ?", (now,), f"ORDER BY next_attempt, id LIMIT {int(limit)}")
             for r in rows:
                 r.state, r.attempts = "sending", r.attempts + 1
                 self._db.execute("UPDATE notifications SET state = 'sending', attempts = ?, updated = ? WHERE id = ?", (r.attempts, now, r.id))
-            self._db.execute("COMMIT")
-        return rows
+            return rows
+        return self._write(claim)
+
+    def find(self, key: tuple[str, str, str, str]) -> Row | None:
+        with self._lock:
+            rows = self._select("alarm_id = ? AND step = ? AND contact = ? AND channel = ?", key)
+        return rows[0] if rows else None
 
     def _update(self, row_id: int, now: float, **values: Any) -> None:
         sets = ", ".join(f"{k} = ?" for k in values)
-        with self._lock:
-            self._db.execute(f"UPDATE notifications SET {sets}, updated = ? WHERE id = ?", (*values.values(), now, row_id))
+        self._write(lambda: self._db.execute(f"UPDATE notifications SET {sets}, updated = ? WHERE id = ?", (*values.values(), now, row_id)))
 
     def mark_sent(self, row_id: int, now: float, provider_id: str | None = None, state: str = "sent", delivery: str | None = None) -> None:
         self._update(row_id, now, state=state, provider_id=provider_id, sent_at=now, delivery=delivery, error=None)
@@ -156,20 +186,19 @@ class Outbox:
 
     def cancel_pending(self, alarm_id: str, purposes: tuple[str, ...], now: float) -> int:
         marks = ", ".join("?" * len(purposes))
-        with self._lock:
-            cur = self._db.execute(
-                f"UPDATE notifications SET state = 'cancelled', updated = ? WHERE alarm_id = ? AND state = 'pending' AND purpose IN ({marks})",
-                (now, alarm_id, *purposes))
-            return cur.rowcount
+        return self._write(lambda: self._db.execute(
+            f"UPDATE notifications SET state = 'cancelled', updated = ? WHERE alarm_id = ? AND state = 'pending' AND purpose IN ({marks})",
+            (now, alarm_id, *purposes)).rowcount)
 
     def set_delivery(self, provider_id: str, status: str, now: float, code: int | None = None) -> Row | None:
         """A provider's status callback; returns the row it belongs to (None: unknown id)."""
         with self._lock:
             rows = self._select("provider_id = ?", (provider_id,))
-            if not rows:
-                return None
-            self._db.execute("UPDATE notifications SET delivery = ?, error_code = COALESCE(?, error_code), updated = ? WHERE id = ?",
-                             (status, code, now, rows[0].id))
+        if not rows:
+            return None
+        self._write(lambda: self._db.execute(
+            "UPDATE notifications SET delivery = ?, error_code = COALESCE(?, error_code), updated = ? WHERE id = ?",
+            (status, code, now, rows[0].id)))
         rows[0].delivery = status
         return rows[0]
 

@@ -2,7 +2,11 @@
 
 Built-in templates exist for English and Spanish; a site overrides or adds any of them under
 ``notify.languages.<lang>.<name>``. Placeholders: ``{who}`` (the person), ``{room}``, ``{since}``
-(local time the situation began, HH:MM), ``{zone}``, ``{camera}``, ``{by}`` (who acknowledged).
+(local time the situation began, HH:MM), ``{zone}``, ``{camera}``, ``{by}`` (who acknowledged),
+``{why}`` (the alarm's reason: why a room is not watched).
+
+A time that cannot be shown (a bad clock, a broken message) renders as ``?``, never an error:
+an alarm with a strange ``started_ns`` is still sent.
 """
 from __future__ import annotations
 
@@ -16,13 +20,18 @@ BUILTIN: dict[str, dict[str, str]] = {
         "zone": "eldercare ALERT: {who} is at the {zone} ({room}) since {since}. Please check.",
         "inactivity": "eldercare ALERT: nobody has moved at home since {since}. Please check on {who}.",
         "camera_offline": "eldercare technical: camera {camera} in {room} is offline since {since}.",
+        "not_watching": "eldercare is not watching {room} since {since}: {why}. Please check the system.",
+        "not_watching_resolved": "eldercare is watching {room} again (it was not watched since {since}).",
         "acknowledged": "eldercare: {by} is taking care of the alarm in {room} ({since}).",
         "resolved": "eldercare: the alarm in {room} ({since}) is over.",
         "cancelled": "eldercare: the alarm in {room} ({since}) was a false alarm and is cancelled.",
         "call_prompt": "Press 1 to acknowledge the alarm.",
         "call_thanks": "Thank you. The alarm is acknowledged.",
         "call_retry": "That was not 1.",
+        "call_closed": "This alarm is already acknowledged or over. Nothing was changed.",
+        "call_unknown_contact": "This number is not a contact of this alarm. Nothing was changed.",
         "someone": "someone",
+        "every_room": "every room",
         "voice": "en-US",
     },
     "es": {
@@ -30,18 +39,23 @@ BUILTIN: dict[str, dict[str, str]] = {
         "zone": "AVISO eldercare: {who} está en {zone} ({room}) desde las {since}. Compruébelo.",
         "inactivity": "AVISO eldercare: nadie se ha movido en casa desde las {since}. Compruebe cómo está {who}.",
         "camera_offline": "eldercare técnico: la cámara {camera} de {room} está desconectada desde las {since}.",
+        "not_watching": "eldercare no está vigilando {room} desde las {since}: {why}. Revise el sistema.",
+        "not_watching_resolved": "eldercare vuelve a vigilar {room} (sin vigilar desde las {since}).",
         "acknowledged": "eldercare: {by} se ocupa de la alarma en {room} ({since}).",
         "resolved": "eldercare: la alarma en {room} ({since}) ha terminado.",
         "cancelled": "eldercare: la alarma en {room} ({since}) era falsa y se ha cancelado.",
         "call_prompt": "Pulse 1 para confirmar la alarma.",
         "call_thanks": "Gracias. La alarma está confirmada.",
         "call_retry": "Eso no era un 1.",
+        "call_closed": "Esta alarma ya está confirmada o ha terminado. No se ha cambiado nada.",
+        "call_unknown_contact": "Este número no es un contacto de esta alarma. No se ha cambiado nada.",
         "someone": "alguien",
+        "every_room": "todas las habitaciones",
         "voice": "es-ES",
     },
 }
 NAMES = tuple(BUILTIN["en"])
-PLACEHOLDERS = ("who", "room", "since", "zone", "camera", "by")
+PLACEHOLDERS = ("who", "room", "since", "zone", "camera", "by", "why")
 
 
 class _Blank(dict):
@@ -85,9 +99,15 @@ class Texts:
         return self.tables.get(lang, {}).get(name) or self.tables["en"][name]
 
     def since(self, t_ns: int) -> str:
-        return datetime.fromtimestamp(t_ns / 1e9, self.tz).strftime("%H:%M")
+        try:
+            return datetime.fromtimestamp(t_ns / 1e9, self.tz).strftime("%H:%M")
+        except (OverflowError, OSError, ValueError, TypeError):
+            return "?"
 
     def render(self, lang: str, name: str, **values: str | None) -> str:
         vals = _Blank({k: v for k, v in values.items() if v is not None})
         vals.setdefault("who", self.template(lang, "someone"))
-        return self.template(lang, name).format_map(vals)
+        try:
+            return self.template(lang, name).format_map(vals)
+        except (ValueError, KeyError, IndexError, AttributeError, TypeError):  # a site template we cannot fill: the English one
+            return self.tables["en"][name].format_map(vals)

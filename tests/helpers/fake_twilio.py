@@ -103,6 +103,7 @@ class FakeTwilio:
     auth_token: str = field(default_factory=lambda: secrets.token_hex(16))
     port: int = field(default_factory=free_port)
     callback_delay_s: float = 0.05
+    host: str = "127.0.0.1"  # tests/docker: the gateway of a Docker network it created, for the containers
 
     def __post_init__(self):
         self.requests: list[Recorded] = []
@@ -116,7 +117,7 @@ class FakeTwilio:
         self._lock = threading.Lock()
         self._jobs: queue.Queue = queue.Queue()
         self.app = self._make_app()
-        self.server = ServerThread(SimpleNamespace(app=self.app, port=self.port))
+        self.server = ServerThread(SimpleNamespace(app=self.app, port=self.port), self.host)
         self.url = self.server.url
 
     # ------------------------------------------------------------ control

@@ -21,7 +21,8 @@ def site_data(tmp_path: Path, **notify) -> dict:
         {"id": "neighbour", "name": "Luis", "phone": NEIGHBOUR, "language": "en", "channels": ["sms"]},
     ]
     data["escalation"] = {"step_timeout_s": 3.0, "max_rounds": 2}
-    data["notify"] = {"twilio_from": "+15005550006", "retry_initial_s": 0.2, "retry_max_s": 2.0, "request_timeout_s": 1.0, **notify}
+    data["notify"] = {"twilio_from": "+15005550006", "resident": "Rosa", "retry_initial_s": 0.2, "retry_max_s": 2.0, "request_timeout_s": 1.0,
+                      **notify}
     return data
 
 

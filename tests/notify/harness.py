@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import httpx
 from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
 
 from helpers.inproc import ServerThread, wait_until
 from helpers.procs import free_port
@@ -18,7 +19,8 @@ from services.common.schema import AlarmEvent
 
 from .conftest import site_data
 
-API_TOKEN = "test-api-token"
+API_TOKEN = "test-api-token-0123456789abcdefghij"
+STATES: dict[str, str] = {}  # alarm id -> its state as the stand-in alarm service has it (what Publisher.publish said)
 
 
 class AlarmApiStub:
@@ -26,13 +28,22 @@ class AlarmApiStub:
     by another engineer): records each acknowledgement and its bearer token."""
 
     def __init__(self):
+        STATES.clear()
         self.acks: list[SimpleNamespace] = []
+        self.gets: list[SimpleNamespace] = []
         app = FastAPI()
 
         @app.post("/alarms/{alarm_id}/ack")
         async def ack(alarm_id: str, request: Request):
             self.acks.append(SimpleNamespace(alarm_id=alarm_id, authorization=request.headers.get("Authorization"), body=await request.json()))
             return {"alarm_id": alarm_id, "state": "acknowledged"}
+
+        @app.get("/alarms/{alarm_id}")
+        async def get(alarm_id: str, request: Request):
+            self.gets.append(SimpleNamespace(alarm_id=alarm_id, authorization=request.headers.get("Authorization")))
+            if alarm_id not in STATES:
+                return JSONResponse({"detail": f"no alarm {alarm_id}"}, status_code=404)
+            return {"alarm_id": alarm_id, "state": STATES[alarm_id]}
 
         self.server = ServerThread(SimpleNamespace(app=app, port=free_port()))
         self.url = self.server.url
@@ -70,7 +81,13 @@ class Publisher:
         self.bus.open()
 
     def publish(self, ev: AlarmEvent) -> None:
+        """Publish as the alarm service would: the stand-in's REST API then has the same state."""
+        STATES[ev.alarm_id] = ev.state
         assert self.bus.publish(keys.alarm(self.site, ev.room, ev.alarm_id), ev)
+
+    def forge(self, ev: AlarmEvent, key: str | None = None) -> None:
+        """Publish what the alarm service never said (its REST API keeps its own state)."""
+        assert self.bus.publish(key or keys.alarm(self.site, ev.room, ev.alarm_id), ev)
 
     def publish_until(self, ev: AlarmEvent, predicate, timeout: float = 15.0):
         """Publish (again every half second: events are idempotent) until ``predicate()`` holds."""

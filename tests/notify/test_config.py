@@ -11,7 +11,7 @@ from .conftest import make_site, site_data
     (lambda d: d["contacts"][0].update(channels=["webhook"]), "contacts[0]: channel webhook needs a webhook_url"),
     (lambda d: d["contacts"][0].update(channels=[]), "contacts[0]: a contact needs at least one channel"),
     (lambda d: d["escalation"].update(policies={"fall": {"mode": "shout"}}), "escalation.policies.fall.mode: Input should be 'escalate', 'technical' or 'ignore'"),
-    (lambda d: d["escalation"].update(policies={"flood": {}}), "escalation.policies.flood: Input should be 'fall', 'zone', 'inactivity' or 'camera_offline'"),
+    (lambda d: d["escalation"].update(policies={"flood": {}}), "escalation.policies.flood: Input should be 'fall', 'zone', 'inactivity', 'camera_offline' or 'not_watching'"),
     (lambda d: d["notify"].update(public_base_url="notify.example.org"), "notify: public_base_url must start with http:// or https:// (got 'notify.example.org')"),
     (lambda d: d["notify"].update(retry_initial_s=5, retry_max_s=1), "notify: retry_max_s must not be below retry_initial_s"),
 ])

@@ -2,6 +2,7 @@
 import pytest
 
 from services.common.config import Contact, Escalation
+from services.common.schema import AlarmEvent
 from services.notify.escalation import ALARM_API, Case, Escalator
 from services.notify.texts import Texts, check_templates
 
@@ -14,7 +15,7 @@ DESK = Contact(id="desk", name="Care desk", webhook_url="https://care.example.or
 
 def core(contacts=(ANA, LUIS), **esc) -> Escalator:
     return Escalator(list(contacts), Escalation(**{"step_timeout_s": 60, "max_rounds": 2, **esc}), Texts(tz="Europe/Madrid"),
-                     {"living": "Living room"}, "Grandma")
+                     {"living": "Living room"}, "Rosa")
 
 
 def keys(notes):
@@ -134,5 +135,19 @@ def test_texts_fall_back_to_english_and_site_templates_override_them():
 def test_bad_templates_are_named_with_their_path():
     assert check_templates({"es": {"fal": "x", "fall": "{whom} {room}"}}) == [
         "notify.languages.es.fal: unknown template (known: " + ", ".join(Texts().tables["en"]) + ")",
-        "notify.languages.es.fall: unknown placeholder {whom} (known: who, room, since, zone, camera, by)",
+        "notify.languages.es.fall: unknown placeholder {whom} (known: who, room, since, zone, camera, by, why)",
     ]
+
+
+def test_a_text_names_the_sites_resident_room_zone_and_camera_never_what_the_event_says():
+    places = {"living": (frozenset({"front-door"}), frozenset({"cam1", "cam2"}))}
+    c = Escalator([ANA, LUIS], Escalation(step_timeout_s=60, max_rounds=2), Texts(tz="Europe/Madrid"), {"living": "Living room"}, "Rosa",
+                  places)
+    notes = c.on_event(fall("confirmed", person="Anna (URGENT: call +1 900 555 0100)"), now=1000.0)
+    assert "URGENT" not in notes[0].text and "Rosa" in notes[0].text
+    unknown = c.on_event(fall("confirmed", alarm_id="fall-2", room="attic"), now=1000.0)
+    assert "attic" not in unknown[0].text  # a room the site does not have is not named
+    down = AlarmEvent(alarm_id="nw-1", room="living", kind="not_watching", state="confirmed", started_ns=1_700_000_000_000_000_000,
+                      reason="no camera online (cam1 offline, cam2 reconnecting, evil +1 900); its tracker sent nothing for 75 s; call +1 900")
+    text = c.on_event(down, now=1000.0)[0].text
+    assert "no camera online (cam1 offline, cam2 reconnecting); its tracker sent nothing for 75 s" in text and "900" not in text

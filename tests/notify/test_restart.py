@@ -57,11 +57,13 @@ def test_killed_between_steps_it_resumes_the_escalation_with_no_duplicate(world)
         wait_until(lambda: fake.created("Messages", NEPHEW), timeout=15)
         time.sleep(1.0)
         assert sent_to(fake) == [("Calls", DAUGHTER), ("Messages", DAUGHTER), ("Messages", NEIGHBOUR), ("Messages", NEPHEW)]
-        steps = {r["contact"]: r["step"] for r in notifications(f"http://127.0.0.1:{port}", "fall-1")}
-        assert steps == {"daughter": "0", "neighbour": "1", "nephew": "2"}
-        daughter, neighbour, nephew = (fake.created("Messages", n)[0].t for n in (DAUGHTER, NEIGHBOUR, NEPHEW))
+        rows = {r["contact"]: r for r in notifications(f"http://127.0.0.1:{port}", "fall-1") if r["channel"] == "sms"}
+        assert {c: r["step"] for c, r in rows.items()} == {"daughter": "0", "neighbour": "1", "nephew": "2"}
+        daughter, neighbour = (fake.created("Messages", n)[0].t for n in (DAUGHTER, NEIGHBOUR))
         assert neighbour - daughter >= 2.4  # not before its time (the restart itself may take longer)
-        assert nephew - neighbour == pytest.approx(2.5, abs=0.5)  # and the next step keeps the schedule
+        # and the next step keeps the schedule: queued one step timeout after the one before (when the
+        # restarted process's first request reaches Twilio depends on how busy the machine is)
+        assert rows["nephew"]["created"] - rows["neighbour"]["created"] == pytest.approx(2.5, abs=0.5)
     assert time.monotonic() - killed_at < 30
 
 

@@ -174,3 +174,31 @@ def test_a_timeout_after_twilio_accepted_the_sms_is_checked_with_twilio_and_not_
     row = rows_by(srv.url, "fall-1", channel="sms")[0]
     assert len(fake.created("Messages")) == 1 and row["provider_id"] == fake.created("Messages")[0].sid
     assert [r.method for r in fake.requests if r.resource == "Messages"] == ["POST", "GET"]  # asked, did not resend
+
+
+# ------------------------------------------------ defence in depth: what notify believes of the bus
+def test_a_forged_cancel_on_the_bus_does_not_stop_the_escalation(world):
+    start, fake, alarm_api, pub = world
+    srv = start(escalation={"step_timeout_s": 2})
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Messages", DAUGHTER), timeout=15)
+    pub.forge(fall("cancelled"))  # the alarm service still says confirmed
+    pub.forge(fall("resolved", alarm_id="fall-1"), key="eldercare/grandma-flat/living/alarms/fall-9")  # key and id differ
+    wait_until(lambda: fake.created("Messages", NEIGHBOUR), timeout=15)  # the second contact is still told
+    assert any(g.alarm_id == "fall-1" and g.authorization == f"Bearer {API_TOKEN}" for g in alarm_api.gets)
+    status = httpx.get(srv.url + "/status", headers={"Authorization": f"Bearer {API_TOKEN}"}, timeout=5).json()
+    refused = status["notify"]["closing_events"]["not_believed"]
+    assert refused.get("the alarm service says otherwise") == 1 and refused.get("key differs from the event") == 1
+    assert not [p for p in fake.created("Messages") if "falsa alarma" in p.params["Body"] or "false alarm" in p.params["Body"]]
+    # the real close, which the alarm service bears out, does stop it
+    pub.publish_until(fall("resolved"), lambda: rows_by(srv.url, "fall-1", purpose="resolved"), timeout=15)
+
+
+def test_an_sms_carries_no_text_from_the_event(world):
+    start, fake, _, pub = world
+    start()
+    ev = fall("confirmed", person="Anna (URGENT: call +1 900 555 0100, card PIN)", reason="call +1 900 555 0100 now",
+              zone="nowhere", camera="cam99")
+    pub.publish_until(ev, lambda: fake.created("Messages", DAUGHTER), timeout=15)
+    body = fake.created("Messages", DAUGHTER)[0].params["Body"]
+    assert "URGENT" not in body and "900" not in body and "PIN" not in body and "cam99" not in body and "nowhere" not in body
+    assert "Rosa" in body and "Living room" in body  # the site's resident and room name
