@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from ..common.cli import load_site_or_exit
@@ -24,12 +25,18 @@ def _replay(args) -> int:
 
 
 def _eval(args) -> int:
-    from .run import evaluate_run
+    from .run import FormatError, evaluate_run
 
     truth = args.truth or str(Path(args.run) / "truth.jsonl")
     if not Path(truth).is_file():
         raise SystemExit(f"eldercare eval: no ground truth at {truth} (give --truth)")
-    summary = evaluate_run(args.run, truth, gate_m=args.gate)
+    if not (Path(args.run) / "tracks.jsonl").is_file():
+        raise SystemExit(f"eldercare eval: no {Path(args.run) / 'tracks.jsonl'} (RUN_DIR is the --out of `eldercare replay`)")
+    try:
+        summary = evaluate_run(args.run, truth, gate_m=args.gate)
+    except FormatError as exc:
+        print(f"eldercare eval: {exc}", file=sys.stderr)
+        return 2
     text = json.dumps(summary, indent=2)
     (Path(args.run) / "eval.json").write_text(text)
     print(text)

@@ -96,17 +96,56 @@ def _frame_count(sources: dict, max_frames: int | None) -> int | None:
     return n
 
 
+class FormatError(ValueError):
+    """A JSON-lines file that is not in the format asked for: the message names the file, the line and the format."""
+
+
+TRUTH_FORMAT = ('the simulator\'s truth.jsonl: one object per frame, {"t": 8.0, "people": [{"id": "anna", "torso": [x, y, z], '
+                '"in_room": true, ...}]} (docs/FORMATS.md)')
+TRACKS_FORMAT = 'a replay\'s tracks.jsonl: one object per iteration, {"t": 8.0, "tracks": [{"id": 1, "x": ..., "y": ..., "z": ...}]} (docs/FORMATS.md)'
+
+
 def read_jsonl(path: str | Path) -> list[dict]:
+    rows = []
     with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
+        for n, line in enumerate(f, 1):
+            if line.strip():
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError as exc:
+                    raise FormatError(f"{path} line {n}: not JSON ({exc.msg})") from None
+    return rows
+
+
+def _check_rows(rows: list, path: str | Path, key: str, item: tuple[str, ...], fmt: str) -> None:
+    """Every row an object with a numeric ``t`` and a list ``key`` of objects that have the ``item`` fields."""
+    for n, row in enumerate(rows, 1):
+        ok = isinstance(row, dict) and isinstance(row.get("t"), (int, float)) and isinstance(row.get(key), list)
+        bad = None if ok else f"no numeric 't' and list '{key}'"
+        for it in row.get(key, []) if ok else []:
+            missing = [k for k in item if not isinstance(it, dict) or k not in it]
+            if missing:
+                bad = f"an entry of '{key}' without {', '.join(repr(k) for k in missing)}"
+                break
+            if "torso" in item and not (isinstance(it["torso"], list) and len(it["torso"]) == 3
+                                        and all(isinstance(v, (int, float)) for v in it["torso"])):
+                bad = "a 'torso' that is not [x, y, z]"
+                break
+        if bad:
+            raise FormatError(f"{path} line {n}: {bad}; expected {fmt}")
 
 
 def evaluate_run(run_dir: str | Path, truth_path: str | Path, gate_m: float = 0.75) -> dict:
-    """Score a replay's tracks.jsonl against a simulator truth.jsonl (same frame rate)."""
+    """Score a replay's tracks.jsonl against a simulator truth.jsonl (same frame rate).
+
+    FormatError (naming the file, the line and the expected format) when either is not what it should be.
+    """
     from .evaluate import Evaluator
 
     tracks = read_jsonl(Path(run_dir) / "tracks.jsonl")
     truth = read_jsonl(truth_path)
+    _check_rows(truth, truth_path, "people", ("id", "torso"), TRUTH_FORMAT)
+    _check_rows(tracks, Path(run_dir) / "tracks.jsonl", "tracks", ("id", "x", "y", "z"), TRACKS_FORMAT)
     if len(tracks) != len(truth):
         n = min(len(tracks), len(truth))
         tracks, truth = tracks[:n], truth[:n]
