@@ -2,12 +2,26 @@
 # Do not edit: change the site file and generate again (docs/DEPLOY.md).
 services:
   zenoh:
-    image: eclipse/zenoh:1.10.2
-    command: [--config, /etc/zenoh/router.json5]
+    image: eldercare:0.1.0
+    build:
+      context: .
+      dockerfile: deploy/Dockerfile
+    command: [router, --config, /etc/zenoh/router.json5]
     restart: unless-stopped
     init: true
+    read_only: true
     environment:
-      RUST_LOG: info
+      ELDERCARE_LOG_LEVEL: INFO
+    healthcheck:
+      test: [CMD, python, -c, 'import socket; socket.create_connection(("127.0.0.1", 7447), timeout=4).close()']
+      interval: 15s
+      timeout: 5s
+      retries: 3
+      start_period: 10s
+    cap_drop:
+    - ALL
+    security_opt:
+    - no-new-privileges:true
     volumes:
     - ./deploy/zenoh:/etc/zenoh:ro
   capture-living-cam1:
@@ -18,13 +32,9 @@ services:
     command: [capture, --site, /config/site.yaml, --room, living, --camera, cam1, --host, 0.0.0.0, --port, '8100']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8100/readyz", timeout=4)']
       interval: 15s
@@ -35,6 +45,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   capture-living-cam2:
     image: eldercare:0.1.0
     build:
@@ -43,13 +58,9 @@ services:
     command: [capture, --site, /config/site.yaml, --room, living, --camera, cam2, --host, 0.0.0.0, --port, '8101']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8101/readyz", timeout=4)']
       interval: 15s
@@ -60,6 +71,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   capture-living-cam3:
     image: eldercare:0.1.0
     build:
@@ -68,13 +84,9 @@ services:
     command: [capture, --site, /config/site.yaml, --room, living, --camera, cam3, --host, 0.0.0.0, --port, '8102']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8102/readyz", timeout=4)']
       interval: 15s
@@ -85,6 +97,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   capture-living-cam4:
     image: eldercare:0.1.0
     build:
@@ -93,13 +110,9 @@ services:
     command: [capture, --site, /config/site.yaml, --room, living, --camera, cam4, --host, 0.0.0.0, --port, '8103']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8103/readyz", timeout=4)']
       interval: 15s
@@ -110,6 +123,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   capture-bedroom-cam1:
     image: eldercare:0.1.0
     build:
@@ -118,13 +136,9 @@ services:
     command: [capture, --site, /config/site.yaml, --room, bedroom, --camera, cam1, --host, 0.0.0.0, --port, '8104']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8104/readyz", timeout=4)']
       interval: 15s
@@ -135,6 +149,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
     devices:
     - /dev/video0:/dev/video0
     group_add:
@@ -147,13 +166,9 @@ services:
     command: [capture, --site, /config/site.yaml, --room, bedroom, --camera, cam2, --host, 0.0.0.0, --port, '8105']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8105/readyz", timeout=4)']
       interval: 15s
@@ -164,6 +179,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   tracker-living:
     image: eldercare:0.1.0
     build:
@@ -172,13 +192,9 @@ services:
     command: [tracker, --site, /config/site.yaml, --room, living, --host, 0.0.0.0, --port, '8200']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8200/readyz", timeout=4)']
       interval: 15s
@@ -189,6 +205,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   tracker-bedroom:
     image: eldercare:0.1.0
     build:
@@ -197,13 +218,9 @@ services:
     command: [tracker, --site, /config/site.yaml, --room, bedroom, --host, 0.0.0.0, --port, '8201']
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes:
-    - ./deploy/examples:/config:ro
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8201/readyz", timeout=4)']
       interval: 15s
@@ -214,6 +231,11 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes:
+    - ./deploy/examples:/config:ro
   alarm:
     image: eldercare:0.1.0
     build:
@@ -222,12 +244,9 @@ services:
     command: [alarm, --site, /config/site.yaml, --host, 0.0.0.0, --port, '8300', --data-dir, /data]
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes: ['./deploy/examples:/config:ro', 'alarm-data:/data']
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8300/readyz", timeout=4)']
       interval: 15s
@@ -238,6 +257,10 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes: ['./deploy/examples:/config:ro', 'alarm-data:/data']
     env_file:
     - ./deploy/secrets.env
     ports:
@@ -250,12 +273,9 @@ services:
     command: [notify, --site, /config/site.yaml, --host, 0.0.0.0, --port, '8400', --data-dir, /data]
     restart: unless-stopped
     init: true
-    depends_on:
-      zenoh:
-        condition: service_started
+    read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
-    volumes: ['./deploy/examples:/config:ro', 'notify-data:/data']
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8400/readyz", timeout=4)']
       interval: 15s
@@ -266,6 +286,10 @@ services:
     - ALL
     security_opt:
     - no-new-privileges:true
+    depends_on:
+      zenoh:
+        condition: service_started
+    volumes: ['./deploy/examples:/config:ro', 'notify-data:/data']
     env_file:
     - ./deploy/secrets.env
     ports:

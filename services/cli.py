@@ -18,6 +18,7 @@ _COMMAND_MODULES = [
     "services.tracker.cli",
     "services.alarm.cli",
     "services.notify.cli",
+    "services.mqtt.cli",
     "services.sim.cli",
     "services.replay.cli",
     "services.deploy.cli",
@@ -33,7 +34,8 @@ Services (one process each, talking over Zenoh):
   tracker   one per room: fuses the masks of all cameras into 3D tracks of people
   alarm     one per site: fall and zone rules, staged alarms, history (SQLite), REST, dashboard
   notify    one per site: SMS, voice calls and webhooks with escalation and an outbox
-  router    a Zenoh router on this machine (for development; deployments use eclipse/zenoh)
+  mqtt      one per site, when enabled: rooms, alarms and an Acknowledge button in Home Assistant
+  router    a Zenoh router (the compose service zenoh of a box; development and the demo)
 Tools:
   config    check a site file or print its JSON schema
   sim       render simulated scenarios (virtual cameras with ground truth)
@@ -43,11 +45,11 @@ Tools:
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(modules: list[str] = _COMMAND_MODULES) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="eldercare", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--log-level", default=os.environ.get("ELDERCARE_LOG_LEVEL", "INFO"), help="DEBUG, INFO, WARNING, ERROR (default INFO)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in _COMMAND_MODULES:
+    for name in modules:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
@@ -59,8 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    from services.common.routercli import is_router_command
+    words = sys.argv[1:] if argv is None else argv
+    # the router imports nothing of the services (OpenCV, NumPy): it is back seconds sooner after a restart
+    parser = build_parser(["services.common.routercli"] if is_router_command(words) else _COMMAND_MODULES)
+    args = parser.parse_args(words)
     logging.basicConfig(level=getattr(logging, str(args.log_level).upper(), logging.INFO),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if not getattr(args, "func", None):

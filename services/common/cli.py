@@ -1,4 +1,4 @@
-"""``eldercare config …`` and ``eldercare router``."""
+"""``eldercare config …`` (and ``eldercare router``, from :mod:`services.common.routercli`)."""
 from __future__ import annotations
 
 import argparse
@@ -63,12 +63,6 @@ def _schema(args) -> int:
     return 0
 
 
-def _router(args) -> int:
-    from .bus import run_router
-    run_router(args.listen)
-    return 0
-
-
 def register(sub) -> None:
     p = sub.add_parser("config", help="check a site file or print the JSON schema of site files")
     csub = p.add_subparsers(dest="config_command", metavar="ACTION", required=True)
@@ -78,6 +72,5 @@ def register(sub) -> None:
     s = csub.add_parser("schema", help="print the JSON schema of site files")
     s.set_defaults(func=_schema)
 
-    r = sub.add_parser("router", help="run a Zenoh router in this process (development and the demo)")
-    r.add_argument("--listen", nargs="+", default=["tcp/127.0.0.1:7447"], metavar="ENDPOINT")
-    r.set_defaults(func=_router)
+    from .routercli import register as register_router
+    register_router(sub)

@@ -206,10 +206,12 @@ def prepare(run_dir: str | Path, scenario: str = "fall-forward", dwell_s: float 
         calibs[cid] = f"calibration/{cid}.yaml"
         sim.camera(cid).save(run_dir / calibs[cid])
     token_file = run_dir / "secrets" / "api_token"
+    if token_file.exists() and len(token_file.read_text().strip()) < 32:  # from before tokens needed 32 characters
+        token_file.unlink()
     if not token_file.exists():
         fd = os.open(token_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         with os.fdopen(fd, "w") as f:
-            f.write(pysecrets.token_urlsafe(18))
+            f.write(pysecrets.token_urlsafe(32))
     ds = DemoSite(run_dir, run_dir / "site.yaml", scenario_path, played, None, ports, token_file.read_text().strip(),  # type: ignore[arg-type]
                   dwell_s, sim.events())
     write_yaml(ds.site_path, site_doc(played, {c: ds.source(c) for c in ids}, calibs, ports, run_dir, dwell_s, camera_offline_s))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from services.common.cli import load_site_or_exit
 
+from .bussecrets import register as register_bus
 from .compose import DEFAULT_IMAGE, ComposeError, Options, compose, relative, render, warnings
 
 
@@ -23,6 +24,8 @@ def _words(args, site_file: str, opts: Options) -> list[str]:
         words += ["--router-config", opts.router_config]
     for port in opts.publish_router:
         words += ["--publish-router", str(port)]
+    if opts.publish_address:
+        words += ["--publish-address", opts.publish_address]
     if opts.rooms:
         words += ["--rooms", *opts.rooms]
     if not opts.site_services:
@@ -36,7 +39,7 @@ def _compose(args) -> int:
     project_dir = out.parent if out else Path.cwd()
     site_file = relative(Path(args.site), project_dir)
     opts = Options(image=args.image, secrets=args.secrets, router_config=relative(Path(args.router_config), project_dir),
-                   publish_router=tuple(args.publish_router), rooms=tuple(args.rooms) if args.rooms else None,
+                   publish_router=tuple(args.publish_router), publish_address=args.publish_address, rooms=tuple(args.rooms) if args.rooms else None,
                    site_services=not args.no_site_services)
     try:
         doc = compose(site, site_file, opts)
@@ -58,6 +61,33 @@ def _compose(args) -> int:
     return 0
 
 
+def _demo(args) -> int:
+    """Write the compose demo's project (services.deploy.simsite) and its compose file."""
+    import time
+
+    from . import simsite
+    out = Path(args.dir)
+    if args.dwell <= 0:
+        print(f"--dwell {args.dwell}: expected a positive number of seconds", file=sys.stderr)
+        return 2
+    checkout = Path(__file__).resolve().parents[2]
+    if not (checkout / "deploy" / "zenoh" / "router.json5").exists():
+        print(f"{checkout}: not an eldercare checkout (deploy/zenoh/router.json5 missing); run from a clone", file=sys.stderr)
+        return 2
+    project = simsite.SimProject([simsite.SimRoom("living", simsite.fall_cycle(args.dwell + 30.0))], time.time(),
+                                 site_id="demo", dwell_s=args.dwell)
+    site_file = simsite.write(project, out, checkout)
+    opts = Options(image=args.image, publish_address="127.0.0.1")
+    doc = compose(load_site_or_exit(str(site_file)), "site/site.yaml", opts)
+    (out / "docker-compose.yml").write_text(render(doc, shlex.join(["eldercare", "deploy", "demo", args.dir, "--image", args.image])))
+    cycle = project.rooms[0].scenario["duration_s"]
+    print(f"{out}: the demo project (one room, 4 simulated cameras; a fall every {cycle:.0f} s, confirmed after {args.dwell:g} s on the floor)\n"
+          f"  cd {out} && docker compose up -d --no-build     # image {args.image}: make compose-demo builds it\n"
+          f"  dashboard: http://127.0.0.1:{project.alarm_port}/  (API token in {out}/deploy/secrets.env)\n"
+          f"  notifications: docker compose logs -f notify", file=sys.stderr)
+    return 0
+
+
 def register(sub) -> None:
     p = sub.add_parser("deploy", help="deployment files for a site (docker compose)")
     dsub = p.add_subparsers(dest="deploy_command", metavar="ACTION", required=True)
@@ -71,6 +101,14 @@ def register(sub) -> None:
                    help="Zenoh router configuration; its directory is mounted at /etc/zenoh (default %(default)s; linked boxes: router-tls.json5)")
     c.add_argument("--publish-router", type=int, action="append", default=[], metavar="PORT",
                    help="publish this router port on the host, for the routers of other boxes (e.g. 7448, TLS)")
+    c.add_argument("--publish-address", metavar="ADDRESS",
+                   help="host address the published ports bind (default: every interface; 127.0.0.1: only this box, e.g. behind a reverse proxy)")
     c.add_argument("--rooms", nargs="+", metavar="ROOM", help="run only these rooms' capture and tracker services on this box (default: all)")
     c.add_argument("--no-site-services", action="store_true", help="run no alarm and notify here (another box of the site runs them)")
     c.set_defaults(func=_compose)
+    d = dsub.add_parser("demo", help="write a compose project of a simulated flat (make compose-demo): the demo in containers")
+    d.add_argument("dir", metavar="DIR", help="project directory to write (site/, deploy/, docker-compose.yml)")
+    d.add_argument("--image", default=DEFAULT_IMAGE, metavar="NAME", help=f"image of the services (default {DEFAULT_IMAGE})")
+    d.add_argument("--dwell", type=float, default=20.0, metavar="S", help="seconds on the floor before the fall alarm is confirmed (default 20)")
+    d.set_defaults(func=_demo)
+    register_bus(dsub)  # bus-secrets, ca: services/deploy/bussecrets.py

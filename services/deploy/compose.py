@@ -1,8 +1,9 @@
 """The docker compose document of a site: one container per process the site needs.
 
 A site file says how many rooms and cameras there are; this module turns it into the services
-of ``docker compose``: the box's Zenoh router (``zenoh``, the ``eclipse/zenoh`` image), one
-``capture-<room>-<camera>`` per camera, one ``tracker-<room>`` per room, ``alarm`` and ``notify``.
+of ``docker compose``: the box's Zenoh router (``zenoh``: ``eldercare router --config``, the same
+image and the same Zenoh release as every service), one ``capture-<room>-<camera>`` per camera,
+one ``tracker-<room>`` per room, ``alarm`` and ``notify``.
 Adding a room or a camera is a change of the site file and a regeneration, nothing else.
 
 Pure: :func:`compose` maps a loaded site and a few options to a dict, :func:`render` to text;
@@ -22,8 +23,6 @@ import yaml
 
 from services.common.config import Site
 
-ZENOH_VERSION = "1.10.2"  # the router image; same 1.x release as the eclipse-zenoh Python package
-ZENOH_IMAGE = f"eclipse/zenoh:{ZENOH_VERSION}"
 ROUTER = "zenoh"  # service name, so the router is tcp/zenoh:7447 inside the compose network
 ROUTER_DIR = "/etc/zenoh"
 DEFAULT_IMAGE = "eldercare:0.1.0"
@@ -36,6 +35,8 @@ SECRETS_OF = {  # which secrets a service reads (services.common.secrets)
 PUBLISHED = ("alarm", "notify")  # alarm: REST + dashboard; notify: Twilio callbacks
 # exits 1 (with the reason on its last line) unless /readyz answers 200; the image has no curl
 HEALTHCHECK = 'import urllib.request as u; u.urlopen("http://127.0.0.1:{port}/readyz", timeout=4)'
+# the router has no HTTP port (no REST plugin): healthy while it accepts on the port the services dial
+ROUTER_HEALTHCHECK = 'import socket; socket.create_connection(("127.0.0.1", {port}), timeout=4).close()'
 _DEVICE = re.compile(r"^(?:v4l2://)?(/dev/video\d+)$|^(\d+)$")
 
 
@@ -55,6 +56,7 @@ class Options:
     secrets_dir: str = "deploy/secrets"
     router_config: str = "deploy/zenoh/router.json5"  # its directory is mounted at /etc/zenoh (TLS files)
     publish_router: tuple[int, ...] = ()  # router ports other boxes dial (docs/DEPLOY.md)
+    publish_address: str | None = None  # host address of published ports (None: every interface)
     rooms: tuple[str, ...] | None = None  # the rooms this box runs (None: all)
     site_services: bool = True  # alarm and notify run on this box
     dockerfile: str = "deploy/Dockerfile"
@@ -152,21 +154,32 @@ def warnings(site: Site, site_dir: str, opts: Options) -> list[str]:
     return out
 
 
-def _eldercare_service(p: Process, site_dir: str, opts: Options) -> dict[str, Any]:
-    svc: dict[str, Any] = {
+def _container(opts: Options, command: list[str], check: str) -> dict[str, Any]:
+    """What every container of the box has: the one image, restarts, no privileges, a read-only
+    root file system (writes go to the volumes, /data, and Docker's own /dev/shm), a healthcheck."""
+    return {
         "image": opts.image,
         "build": {"context": ".", "dockerfile": opts.dockerfile},
-        "command": list(p.args),
+        "command": command,
         "restart": "unless-stopped",
         "init": True,
-        "depends_on": {ROUTER: {"condition": "service_started"}},
+        "read_only": True,
         "environment": {"ELDERCARE_LOG_LEVEL": "INFO"},
-        "volumes": [f"{bind(site_dir)}:{CONFIG_DIR}:ro"],
-        "healthcheck": {"test": ["CMD", "python", "-c", HEALTHCHECK.format(port=p.port)],
+        "healthcheck": {"test": ["CMD", "python", "-c", check],
                         "interval": "15s", "timeout": "5s", "retries": 3, "start_period": "30s"},
         "cap_drop": ["ALL"],
         "security_opt": ["no-new-privileges:true"],
     }
+
+
+def _published(opts: Options, port: int) -> str:
+    return f"{opts.publish_address}:{port}:{port}" if opts.publish_address else f"{port}:{port}"
+
+
+def _eldercare_service(p: Process, site_dir: str, opts: Options) -> dict[str, Any]:
+    svc = _container(opts, list(p.args), HEALTHCHECK.format(port=p.port))
+    svc["depends_on"] = {ROUTER: {"condition": "service_started"}}
+    svc["volumes"] = [f"{bind(site_dir)}:{CONFIG_DIR}:ro"]
     if p.service in SECRETS_OF:
         svc["volumes"].append(f"{p.service}-data:{DATA_DIR}")
         if opts.secrets == "env":
@@ -174,11 +187,42 @@ def _eldercare_service(p: Process, site_dir: str, opts: Options) -> dict[str, An
         else:
             svc["secrets"] = list(SECRETS_OF[p.service])
     if p.service in PUBLISHED:
-        svc["ports"] = [f"{p.port}:{p.port}"]
+        svc["ports"] = [_published(opts, p.port)]
     if p.device:
         svc["devices"] = [f"{p.device}:{p.device}"]
         svc["group_add"] = ["video"]
     return svc
+
+
+def router_port(site: Site) -> int:
+    """The router port the services dial (``bus.connect``: ``tcp/zenoh:PORT``)."""
+    for e in site.bus.connect:
+        m = re.match(rf"^[a-z-]+/{ROUTER}:(\d+)$", e)
+        if m:
+            return int(m.group(1))
+    raise ComposeError([f"bus.connect: {site.bus.connect} does not name the compose router"])
+
+
+MQTT_SECRETS = ("api_token", "mqtt_password")  # the bridge acknowledges through the alarm service; logs in to the broker
+
+
+def _mqtt_bridge(site: Site, site_dir: str, site_file_name: str, procs: list[Process], opts: Options, doc: dict[str, Any]) -> None:
+    """With ``mqtt.enabled``, the Home Assistant bridge (``eldercare mqtt``, docs/HOME_ASSISTANT.md) on the
+    box that runs the site services: no database, its HTTP port (health only) not published."""
+    if not (site.mqtt.enabled and opts.site_services):
+        return
+    port = site.services.mqtt.port
+    clash = [p.name for p in procs if p.port == port]
+    if clash:
+        raise ComposeError([f"services: mqtt and {clash[0]} would both listen on port {port}; set services.mqtt.port to a free one"])
+    args = ("mqtt", "--site", f"{CONFIG_DIR}/{site_file_name}", "--host", "0.0.0.0", "--port", str(port))
+    svc = _eldercare_service(Process("mqtt", "mqtt", args, port), site_dir, opts)
+    if opts.secrets == "env":
+        svc["env_file"] = [bind(opts.env_file)]
+    else:
+        svc["secrets"] = list(MQTT_SECRETS)
+        doc.setdefault("secrets", {}).update({n: {"file": bind(f"{opts.secrets_dir}/{n}")} for n in MQTT_SECRETS})
+    doc["services"]["mqtt"] = svc
 
 
 def compose(site: Site, site_file: str, opts: Options = Options()) -> dict[str, Any]:
@@ -193,16 +237,12 @@ def compose(site: Site, site_file: str, opts: Options = Options()) -> dict[str, 
     if problems:
         raise ComposeError(problems)
     router_config = PurePosixPath(opts.router_config)
-    router: dict[str, Any] = {
-        "image": ZENOH_IMAGE,
-        "command": ["--config", f"{ROUTER_DIR}/{router_config.name}"],
-        "restart": "unless-stopped",
-        "init": True,
-        "environment": {"RUST_LOG": "info"},
-        "volumes": [f"{bind(str(router_config.parent))}:{ROUTER_DIR}:ro"],
-    }
+    router = _container(opts, ["router", "--config", f"{ROUTER_DIR}/{router_config.name}"],
+                        ROUTER_HEALTHCHECK.format(port=router_port(site)))
+    router["healthcheck"]["start_period"] = "10s"
+    router["volumes"] = [f"{bind(str(router_config.parent))}:{ROUTER_DIR}:ro"]
     if opts.publish_router:
-        router["ports"] = [f"{p}:{p}" for p in opts.publish_router]
+        router["ports"] = [_published(opts, p) for p in opts.publish_router]
     services: dict[str, Any] = {ROUTER: router}
     for p in procs:
         services[p.name] = _eldercare_service(p, site_dir, opts)
@@ -213,6 +253,7 @@ def compose(site: Site, site_file: str, opts: Options = Options()) -> dict[str, 
     if opts.secrets == "files" and used:
         names = sorted({n for s in used for n in SECRETS_OF[s]})
         doc["secrets"] = {n: {"file": bind(f"{opts.secrets_dir}/{n}")} for n in names}
+    _mqtt_bridge(site, site_dir, site_path.name, procs, opts, doc)
     return doc
 
 

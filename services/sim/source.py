@@ -1,8 +1,13 @@
 """``sim://`` video sources: one camera of a scenario, streamed like a real camera.
 
-URI: ``sim://<scenario-name-or-path>[?realtime=0|1&loop=0|1&seed=N&start=S]#<camera-id>``, e.g.
-``sim://fall-forward?realtime=0#cam2`` or ``sim:///abs/dir/my.yaml#cam1``.  The camera may be
+URI: ``sim://<scenario-name-or-path>[?realtime=0|1&loop=0|1&seed=N&start=S&epoch=T]#<camera-id>``,
+e.g. ``sim://fall-forward?realtime=0#cam2`` or ``sim:///abs/dir/my.yaml#cam1``.  The camera may be
 left out when the scenario has a single camera.
+
+``epoch=T`` (Unix seconds) puts scenario time 0 at wall-clock time T: the camera shows the frame
+of the world at the current time, whenever its process started (a site whose captures run in
+separate containers, started seconds apart, sees one world; a restarted capture resumes where the
+world is). Like a live camera it drops the frames it had no time to read; before T it waits.
 
 ``read()`` returns the next BGR frame (None at the end unless loop).  While the camera is in a
 failure window it raises ``SimCameraFailure`` (an ``OSError``) and time goes on.  A source
@@ -24,7 +29,7 @@ from .scenario import ScenarioError, load_scenario
 from .world import Simulation
 
 SCHEME = "sim://"
-_QUERY_KEYS = {"realtime", "loop", "seed", "start"}
+_QUERY_KEYS = {"realtime", "loop", "seed", "start", "epoch"}
 
 
 class SimCameraFailure(OSError):
@@ -97,6 +102,7 @@ class SimSource:
             self._next = int(np.ceil(t_now * self.sim.fps - 1e-9))
         self._epoch = time.monotonic() - self._next / self.sim.fps
         self._t = self._next / self.sim.fps
+        self._wall_epoch = opts.get("epoch") if self.realtime else None
         self._closed = False
 
     # ---------------------------------------------------------------- properties
@@ -133,6 +139,8 @@ class SimSource:
     def read(self) -> np.ndarray | None:
         if self._closed:
             raise ValueError(f"{self.uri}: source is closed")
+        if self._wall_epoch is not None:
+            return self._read_wall()
         if self._next >= self._count:
             if not self.loop:
                 return None
@@ -153,6 +161,22 @@ class SimSource:
             raise SimCameraFailure(f"{self.uri}: camera {self.camera_id} failed (scenario failure window at t={self._t:.2f}s)")
         with _resume_lock:
             _resume.pop(self.uri, None)
+        return self.sim.render(self.camera_id, i).image
+
+    def _read_wall(self) -> np.ndarray | None:
+        """The frame of the world now (``epoch``): wait for the next one, skip those already past."""
+        t_wall = time.time() - self._wall_epoch
+        due = int(np.floor(t_wall * self.sim.fps + 1e-9))
+        if due < self._next:
+            time.sleep(max(0.0, self._next / self.sim.fps - t_wall))
+        i = max(due, self._next)
+        if i >= self._count and not self.loop:
+            return None
+        self._next = i + 1
+        i %= self._count
+        self._t = i / self.sim.fps
+        if self.sim.camera_failed(self.camera_id, self._t):
+            raise SimCameraFailure(f"{self.uri}: camera {self.camera_id} failed (scenario failure window at t={self._t:.2f}s)")
         return self.sim.render(self.camera_id, i).image
 
     def close(self) -> None:

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import copy
-import importlib.metadata
 import os
 from pathlib import Path
 
@@ -11,7 +10,7 @@ import yaml
 
 from services.cli import build_parser, main
 from services.common.secrets import NAMES
-from services.deploy.compose import ZENOH_IMAGE, ComposeError
+from services.deploy.compose import DEFAULT_IMAGE, ComposeError
 
 from .spec import CHECKED_IN, EXAMPLE_DIR, ROOT, compose_of, example_data, problems
 
@@ -97,19 +96,20 @@ def test_every_command_parses_with_the_eldercare_cli_and_runs_a_service():
         assert args.site == "/config/site.yaml" and args.host == "0.0.0.0"
 
 
-def test_healthcheck_asks_readyz_on_the_services_own_port():
+def test_healthcheck_asks_readyz_on_the_services_own_port_and_the_router_its_bus_port():
     for name, svc in compose_of(example_data())["services"].items():
-        if name == "zenoh":
-            continue
         test = svc["healthcheck"]["test"]
         assert test[:3] == ["CMD", "python", "-c"]
-        assert f"http://127.0.0.1:{_flag(svc['command'], '--port')}/readyz" in test[3]
+        if name == "zenoh":
+            assert 'create_connection(("127.0.0.1", 7447)' in test[3]  # tcp/zenoh:7447 of bus.connect
+        else:
+            assert f"http://127.0.0.1:{_flag(svc['command'], '--port')}/readyz" in test[3]
 
 
 def test_services_restart_wait_for_the_router_and_mount_the_site_read_only():
     services = compose_of(example_data())["services"]
-    assert services["zenoh"]["image"] == ZENOH_IMAGE
-    assert services["zenoh"]["command"] == ["--config", "/etc/zenoh/router.json5"]
+    assert services["zenoh"]["image"] == DEFAULT_IMAGE  # the router is `eldercare router` of the one image
+    assert services["zenoh"]["command"] == ["router", "--config", "/etc/zenoh/router.json5"]
     assert services["zenoh"]["volumes"] == ["./deploy/zenoh:/etc/zenoh:ro"]
     for name, svc in services.items():
         assert svc["restart"] == "unless-stopped"
@@ -155,7 +155,7 @@ def test_boxes_of_one_site_split_its_rooms_and_only_one_runs_alarm_and_notify():
     every = compose_of(data)["services"]
     assert set(main_box) | set(other) == set(every) and set(main_box) & set(other) == {"zenoh"}
     assert "alarm" not in other and "alarm" in main_box
-    assert other["zenoh"]["command"] == ["--config", "/etc/zenoh/router-tls.json5"]
+    assert other["zenoh"]["command"] == ["router", "--config", "/etc/zenoh/router-tls.json5"]
     assert other["zenoh"]["ports"] == ["7448:7448"]
     # a box keeps its ports: a camera's port is its index in the whole site
     assert _flag(other["capture-bedroom-cam1"]["command"], "--port") == _flag(every["capture-bedroom-cam1"]["command"], "--port")
@@ -227,9 +227,18 @@ def test_out_file_paths_are_relative_to_its_directory(tmp_path, capsys, monkeypa
     assert problems(doc) == []
 
 
-def test_router_image_is_the_release_of_the_zenoh_python_package():
-    installed = importlib.metadata.version("eclipse-zenoh").split(".")[:2]
-    assert ZENOH_IMAGE.split(":")[1].split(".")[:2] == installed
+def test_every_container_runs_the_one_image_read_only_without_privileges():
+    for name, svc in compose_of(example_data())["services"].items():
+        assert svc["image"] == DEFAULT_IMAGE and svc["build"] == {"context": ".", "dockerfile": "deploy/Dockerfile"}, name
+        assert svc["read_only"] is True and svc["cap_drop"] == ["ALL"], name
+        assert svc["security_opt"] == ["no-new-privileges:true"], name
+
+
+def test_published_ports_can_be_bound_to_one_host_address():
+    doc = compose_of(example_data(), publish_address="127.0.0.1", publish_router=(7448,))
+    published = {n: s["ports"] for n, s in doc["services"].items() if "ports" in s}
+    assert published == {"zenoh": ["127.0.0.1:7448:7448"], "alarm": ["127.0.0.1:8300:8300"], "notify": ["127.0.0.1:8400:8400"]}
+    assert problems(doc) == []
 
 
 def test_site_file_path_is_in_the_services_command(tmp_path, capsys, monkeypatch):

@@ -1,7 +1,7 @@
 """deploy/Dockerfile: one slim image, installed by the same script as `make venv` and CI.
 
-No Docker engine here, so the image is not built; these tests read the Dockerfile, the Makefile
-and .ci/run and hold them to what docs/DEPLOY.md promises.
+These tests read the Dockerfile, the Makefile and .ci/run and hold them to what docs/DEPLOY.md
+promises; tests/docker builds the image and runs it on a Docker engine.
 """
 from __future__ import annotations
 
@@ -22,9 +22,18 @@ INSTALL = "deploy/install.sh"
 
 
 def instructions(path: Path = DOCKERFILE) -> list[list[tuple[str, str]]]:
-    """The Dockerfile's stages, each a list of (INSTRUCTION, arguments), continuation lines joined."""
+    """The Dockerfile's stages, each a list of (INSTRUCTION, arguments), continuation lines joined;
+    the ARGs before the first FROM are stage 0 of :func:`preamble`, not here."""
+    return _parse(path)[1:]
+
+
+def preamble(path: Path = DOCKERFILE) -> list[tuple[str, str]]:
+    return _parse(path)[0]
+
+
+def _parse(path: Path) -> list[list[tuple[str, str]]]:
     text = re.sub(r"\\\n", " ", path.read_text())
-    stages: list[list[tuple[str, str]]] = []
+    stages: list[list[tuple[str, str]]] = [[]]
     for line in text.splitlines():
         line = line.strip()
         if not line or line.startswith("#"):
@@ -42,7 +51,9 @@ def runs(stage) -> list[str]:
 
 def test_image_has_a_builder_stage_and_a_slim_python_311_final_stage():
     stages = instructions()
-    assert [s[0][1] for s in stages] == ["python:3.11-slim AS builder", "python:3.11-slim"]
+    assert [s[0][1] for s in stages] == ["${BASE} AS builder", "${BASE}"]
+    # what users get; here tests/docker passes a local Debian 12 (deploy/base-image.sh) instead
+    assert preamble() == [("ARG", "BASE=python:3.11-slim")]
 
 
 def test_final_stage_runs_eldercare_as_an_unprivileged_user_without_a_healthcheck():
@@ -95,7 +106,7 @@ def test_image_copies_everything_the_install_needs_and_dockerignore_lets_it_thro
     copied = [args.split()[:-1] for op, args in builder if op == "COPY"]
     sources = {s for group in copied for s in group}
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    assert sources == {"pyproject.toml", project["readme"], *project["license-files"], "services", INSTALL}
+    assert sources == {"pyproject.toml", project["readme"], *project["license-files"], "services", INSTALL, "deploy/wheels"}
     allowed = [line[1:].rstrip("/") for line in (ROOT / ".dockerignore").read_text().splitlines() if line.startswith("!")]
     assert sorted(allowed) == sorted(sources)
     assert "**" in (ROOT / ".dockerignore").read_text().splitlines()  # secrets, databases, .venv stay out
@@ -112,9 +123,7 @@ def test_every_data_file_of_the_services_is_package_data_of_the_image():
 def test_compose_services_run_the_image_entrypoint_and_build_it_from_the_dockerfile():
     doc = yaml.safe_load(CHECKED_IN.read_text())
     for name, svc in doc["services"].items():
-        if name == "zenoh":
-            continue
         assert svc["build"] == {"context": ".", "dockerfile": "deploy/Dockerfile"}
         assert "entrypoint" not in svc  # the command is the argument list of `eldercare`
     exposed = next(args for op, args in instructions()[-1] if op == "EXPOSE").split()
-    assert set(exposed) == {"8100", "8200", "8300", "8400"}  # the base port of each service
+    assert set(exposed) == {"7447", "8100", "8200", "8300", "8400"}  # the router's and the base port of each service

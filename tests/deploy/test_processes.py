@@ -95,6 +95,7 @@ def service_env(svc: dict, secrets_dir) -> dict[str, str]:
     for f in svc.get("env_file", []):
         assert f == "./deploy/secrets.env"
         env.update(env_file(ROOT / "deploy" / "secrets.env.example"))
+        env["ELDERCARE_API_TOKEN"] = "a-random-token-as-the-operator-sets-it-0123456789"  # the example's placeholder is refused at start
     env["ELDERCARE_SECRETS_DIR"] = str(secrets_dir)  # not this machine's /run/secrets
     return env
 

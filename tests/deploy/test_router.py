@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import socket
 import subprocess
 import threading
 import time
@@ -116,6 +117,55 @@ def test_box_router_carries_messages_between_its_services():
     with zenoh.open(conf), client(port) as alarm, client(port) as tracker:
         got = Received(alarm, "eldercare/**")
         assert wait_for(lambda: (tracker.put(TRACKS, b"t"), got.has(TRACKS))[1])
+
+
+def test_eldercare_router_runs_the_box_configuration_and_stops_cleanly_on_sigterm(tmp_path):
+    """The compose service zenoh: `eldercare router --config /etc/zenoh/router.json5` (here on 127.0.0.1)."""
+    port = free_port()
+    conf = tmp_path / "router.json5"
+    conf.write_text((ZENOH_DIR / "router.json5").read_text().replace("tcp/0.0.0.0:7447", f"tcp/127.0.0.1:{port}"))
+    proc = subprocess.Popen([str(ROOT / ".venv" / "bin" / "eldercare"), "router", "--config", str(conf)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for(lambda: _accepts(port), 20), "eldercare router did not listen"
+        with client(port) as alarm, client(port) as tracker:
+            got = Received(alarm, "eldercare/**")
+            assert wait_for(lambda: (tracker.put(TRACKS, b"t"), got.has(TRACKS))[1], 20)
+        proc.terminate()  # docker stop
+        out, _ = proc.communicate(timeout=20)
+        assert proc.returncode == 0, out
+        assert f"listening on tcp/127.0.0.1:{port}" in out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def _accepts(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        return True
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("text, says", [("{ mode: 'router', listen: { endpionts: [] } }", "not a usable Zenoh router configuration"),
+                                         ("{ mode: 'client' }", "mode is 'client'")])
+def test_eldercare_router_names_what_is_wrong_with_its_configuration(tmp_path, text, says):
+    conf = tmp_path / "bad.json5"
+    conf.write_text(text)
+    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "eldercare"), "router", "--config", str(conf)], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2 and says in proc.stderr and str(conf) in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_the_router_command_starts_without_the_services_heavy_imports():
+    from services.common.routercli import is_router_command
+    assert is_router_command(["router", "--config", "x"]) and is_router_command(["--log-level", "DEBUG", "router"])
+    assert is_router_command(["--log-level=DEBUG", "router"]) and not is_router_command(["alarm", "--site", "router"])
+    code = "import sys; from services.cli import main; main(['router', '--help'])"
+    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "python"), "-X", "importtime", "-c", code], capture_output=True, text=True, timeout=30)
+    assert "--config FILE" in proc.stdout
+    assert " cv2" not in proc.stderr and " numpy" not in proc.stderr
 
 
 @pytest.fixture(scope="module")
