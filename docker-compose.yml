@@ -23,7 +23,7 @@ services:
     security_opt:
     - no-new-privileges:true
     volumes:
-    - ./deploy/zenoh:/etc/zenoh:ro
+    - ./deploy/bus/main/router:/etc/zenoh:ro
   capture-living-cam1:
     image: eldercare:0.1.0
     build:
@@ -35,6 +35,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: capture.living.cam1
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8100/readyz", timeout=4)']
       interval: 15s
@@ -50,6 +51,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-capture.living.cam1
+      target: bus_password
   capture-living-cam2:
     image: eldercare:0.1.0
     build:
@@ -61,6 +65,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: capture.living.cam2
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8101/readyz", timeout=4)']
       interval: 15s
@@ -76,6 +81,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-capture.living.cam2
+      target: bus_password
   capture-living-cam3:
     image: eldercare:0.1.0
     build:
@@ -87,6 +95,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: capture.living.cam3
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8102/readyz", timeout=4)']
       interval: 15s
@@ -102,6 +111,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-capture.living.cam3
+      target: bus_password
   capture-living-cam4:
     image: eldercare:0.1.0
     build:
@@ -113,6 +125,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: capture.living.cam4
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8103/readyz", timeout=4)']
       interval: 15s
@@ -128,6 +141,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-capture.living.cam4
+      target: bus_password
   capture-bedroom-cam1:
     image: eldercare:0.1.0
     build:
@@ -139,6 +155,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: capture.bedroom.cam1
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8104/readyz", timeout=4)']
       interval: 15s
@@ -158,6 +175,9 @@ services:
     - /dev/video0:/dev/video0
     group_add:
     - video
+    secrets:
+    - source: bus-capture.bedroom.cam1
+      target: bus_password
   capture-bedroom-cam2:
     image: eldercare:0.1.0
     build:
@@ -169,6 +189,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: capture.bedroom.cam2
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8105/readyz", timeout=4)']
       interval: 15s
@@ -184,6 +205,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-capture.bedroom.cam2
+      target: bus_password
   tracker-living:
     image: eldercare:0.1.0
     build:
@@ -195,6 +219,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: tracker.living
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8200/readyz", timeout=4)']
       interval: 15s
@@ -210,6 +235,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-tracker.living
+      target: bus_password
   tracker-bedroom:
     image: eldercare:0.1.0
     build:
@@ -221,6 +249,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: tracker.bedroom
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8201/readyz", timeout=4)']
       interval: 15s
@@ -236,6 +265,9 @@ services:
         condition: service_started
     volumes:
     - ./deploy/examples:/config:ro
+    secrets:
+    - source: bus-tracker.bedroom
+      target: bus_password
   alarm:
     image: eldercare:0.1.0
     build:
@@ -247,6 +279,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: alarm
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8300/readyz", timeout=4)']
       interval: 15s
@@ -265,6 +298,9 @@ services:
     - ./deploy/secrets.env
     ports:
     - 8300:8300
+    secrets:
+    - source: bus-alarm
+      target: bus_password
   notify:
     image: eldercare:0.1.0
     build:
@@ -276,6 +312,7 @@ services:
     read_only: true
     environment:
       ELDERCARE_LOG_LEVEL: INFO
+      ELDERCARE_BUS_USER: notify
     healthcheck:
       test: [CMD, python, -c, 'import urllib.request as u; u.urlopen("http://127.0.0.1:8400/readyz", timeout=4)']
       interval: 15s
@@ -294,6 +331,30 @@ services:
     - ./deploy/secrets.env
     ports:
     - 8400:8400
+    secrets:
+    - source: bus-notify
+      target: bus_password
 volumes:
   alarm-data: {}
   notify-data: {}
+secrets:
+  bus-capture.living.cam1:
+    file: ./deploy/bus/main/passwords/capture.living.cam1
+  bus-capture.living.cam2:
+    file: ./deploy/bus/main/passwords/capture.living.cam2
+  bus-capture.living.cam3:
+    file: ./deploy/bus/main/passwords/capture.living.cam3
+  bus-capture.living.cam4:
+    file: ./deploy/bus/main/passwords/capture.living.cam4
+  bus-capture.bedroom.cam1:
+    file: ./deploy/bus/main/passwords/capture.bedroom.cam1
+  bus-capture.bedroom.cam2:
+    file: ./deploy/bus/main/passwords/capture.bedroom.cam2
+  bus-tracker.living:
+    file: ./deploy/bus/main/passwords/tracker.living
+  bus-tracker.bedroom:
+    file: ./deploy/bus/main/passwords/tracker.bedroom
+  bus-alarm:
+    file: ./deploy/bus/main/passwords/alarm
+  bus-notify:
+    file: ./deploy/bus/main/passwords/notify

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable
 
 from services.common import keys
+from services.common.buspolicy import OPERATOR
 from services.common.bus import Bus
 from services.common.config.site import BusConfig
 from services.common.schema import AlarmEvent, CameraState
@@ -50,9 +51,11 @@ class Follower:
     """Subscribes to every alarm and camera state of the site; calls ``say`` with a line for each."""
 
     def __init__(self, site_id: str, router_endpoint: str, journal: Path, say: Callable[[str], None],
-                 scenario_clock: Callable[[], float | None], room_names: dict[str, str]):
+                 scenario_clock: Callable[[], float | None], room_names: dict[str, str], password_file: Path | None = None):
         self.site_id = site_id
-        self.bus = Bus(BusConfig(mode="client", connect=[router_endpoint]), "demo/follow")
+        # the bus user ``operator`` (services.common.buspolicy): reads alarms, camera states and status, puts nothing
+        self.bus = Bus(BusConfig(mode="client", connect=[router_endpoint], user=OPERATOR if password_file else None,
+                                 password_file=str(password_file) if password_file else None), "demo/follow")
         self.journal = journal
         self.say = say
         self.scenario_clock = scenario_clock

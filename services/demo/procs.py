@@ -41,6 +41,7 @@ class ChildSpec:
     args: list[str]  # the eldercare subcommand and its arguments
     port: int | None = None  # HTTP port (router: its Zenoh port)
     before_restart: Callable[[], None] | None = None  # e.g. a capture resumes the scenario where it is now
+    env: dict[str, str] = field(default_factory=dict)  # on top of the supervisor's (its bus user and password file)
 
     @property
     def command(self) -> list[str]:
@@ -111,7 +112,7 @@ class Supervisor:
             raise RuntimeError("children are started by the supervisor's own thread (their parent-death signal is per thread)")
         log = open(child.log_path, "a", buffering=1)
         log.write(f"--- {time.strftime('%H:%M:%S')} $ eldercare {' '.join(child.spec.args)}\n")
-        child.proc = subprocess.Popen(child.spec.command, env=self.env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+        child.proc = subprocess.Popen(child.spec.command, env={**self.env, **child.spec.env}, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True,
                                       preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
         child.started_at = time.time()
@@ -178,7 +179,7 @@ def child_env(secrets_dir: Path, base: dict[str, str] | None = None) -> dict[str
     """The environment of the demo's children: no real Twilio or webhook credentials of the user's
     shell (the demo never sends an SMS), secrets from the run directory, one thread per library pool."""
     env = {k: v for k, v in (base if base is not None else os.environ).items()
-           if not (k.startswith(("TWILIO_", "ELDERCARE_TWILIO_", "ELDERCARE_API_TOKEN", "ELDERCARE_WEBHOOK_SECRET")))}
+           if not (k.startswith(("TWILIO_", "ELDERCARE_TWILIO_", "ELDERCARE_API_TOKEN", "ELDERCARE_WEBHOOK_SECRET", "ELDERCARE_BUS_")))}
     env.update({"ELDERCARE_SECRETS_DIR": str(secrets_dir), "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1",
                 "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
     return env

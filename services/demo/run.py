@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from services.common import buspolicy
 from services.sim.scenario import ScenarioError
 
 from .follow import Follower
@@ -124,11 +125,13 @@ class Demo:
         assert ds is not None
         site, p = str(ds.site_path), ds.ports
         lvl = ["--log-level", self.opts.log_level]
-        services = [ChildSpec("alarm", [*lvl, "alarm", "--site", site, "--port", str(p.alarm)], p.alarm),
-                    ChildSpec("notify", [*lvl, "notify", "--site", site, "--port", str(p.notify)], p.notify),
-                    ChildSpec("tracker", [*lvl, "tracker", "--site", site, "--room", ROOM_ID, "--port", str(p.tracker)], p.tracker)]
+        services = [ChildSpec("alarm", [*lvl, "alarm", "--site", site, "--port", str(p.alarm)], p.alarm, env=ds.bus_env("alarm")),
+                    ChildSpec("notify", [*lvl, "notify", "--site", site, "--port", str(p.notify)], p.notify, env=ds.bus_env("notify")),
+                    ChildSpec("tracker", [*lvl, "tracker", "--site", site, "--room", ROOM_ID, "--port", str(p.tracker)], p.tracker,
+                              env=ds.bus_env("tracker", ROOM_ID))]
         captures = [ChildSpec(f"capture-{c}", [*lvl, "capture", "--site", site, "--room", ROOM_ID, "--camera", c, "--port", str(p.capture[c])],
-                              p.capture[c], before_restart=self._resume_hook(c)) for c in ds.cameras]
+                              p.capture[c], before_restart=self._resume_hook(c), env=ds.bus_env("capture", f"{ROOM_ID}.{c}"))
+                    for c in ds.cameras]
         return services, captures
 
     def _resume_hook(self, camera: str):
@@ -160,11 +163,12 @@ class Demo:
         self.say(f"run directory {ds.run_dir} (site.yaml, scenario.yaml, logs/, data/)")
         self.sup = sup = Supervisor(ds.run_dir / "logs", child_env(ds.run_dir / "secrets"), self._on_line, self.write_state,
                                     o.restart_delay_s, self.say)
-        sup.start(ChildSpec("router", ["--log-level", o.log_level, "router", "--listen", ds.ports.router_endpoint], ds.ports.router))
+        # the router runs what `eldercare deploy bus-secrets` makes for a box: every session authenticated, default-deny access control
+        sup.start(ChildSpec("router", ["--log-level", o.log_level, "router", "--config", str(ds.router_config)], ds.ports.router))
         if not self._wait("the Zenoh router", lambda: port_open(ds.ports.router), stop):
             return False
         self.follower = Follower(ds.site.site, ds.ports.router_endpoint, ds.run_dir / "alarms.jsonl", self.say, self.scenario_t,
-                                 {r.id: r.name or r.id for r in ds.site.rooms})
+                                 {r.id: r.name or r.id for r in ds.site.rooms}, ds.password_file(buspolicy.OPERATOR))
         self.follower.start()
         services, captures = self._specs()
         for spec in services:

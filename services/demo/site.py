@@ -9,6 +9,10 @@ RUN_DIR/
                            as a client of the demo's router on 127.0.0.1
   data/                    alarms.db and outbox.db
   secrets/api_token        the API token of this run (acknowledging alarms)
+  bus/main/                the bus secrets, as ``eldercare deploy bus-secrets`` makes them for a box:
+                           passwords/<user> (one per service, and ``operator`` for the demo's
+                           follower) and router/router.json5 (user/password authentication and the
+                           default-deny access control) that the demo's router runs
   logs/<service>.log       each process's output
   demo.json                what runs now: ports, pids, restarts (rewritten on every change)
 
@@ -25,7 +29,9 @@ from pathlib import Path
 
 import yaml
 
+from services.common import buspolicy
 from services.common.config import Room, Site, load_site
+from services.deploy.bussecrets import Layout, write_bus_secrets
 from services.sim.export import site_document
 from services.sim.scenario import Scenario, load_scenario, scenario_from_dict
 from services.sim.world import Simulation
@@ -131,6 +137,22 @@ class DemoSite:
         """Scenario times at which someone reached the floor (a fall)."""
         return [e.t for e in self.events if e.kind == "reached_floor"]
 
+    @property
+    def bus_dir(self) -> Path:
+        return self.run_dir / "bus"
+
+    @property
+    def router_config(self) -> Path:
+        return self.bus_dir / "main" / "router" / "router.json5"
+
+    def password_file(self, user: str) -> Path:
+        return self.bus_dir / "main" / "passwords" / user
+
+    def bus_env(self, service: str, instance: str = "main") -> dict[str, str]:
+        """The environment that gives a service process its own bus user and password, as compose does."""
+        user = buspolicy.user_of(service, instance)
+        return {"ELDERCARE_BUS_USER": user, "ELDERCARE_BUS_PASSWORD_FILE": str(self.password_file(user))}
+
     def source(self, camera: str, start_s: float = 0.0) -> str:
         query = "realtime=1" + (f"&start={start_s:.3f}" if start_s > 0 else "")
         return f"sim://{self.scenario_path}?{query}#{camera}"
@@ -216,6 +238,8 @@ def prepare(run_dir: str | Path, scenario: str = "fall-forward", dwell_s: float 
                   dwell_s, sim.events())
     write_yaml(ds.site_path, site_doc(played, {c: ds.source(c) for c in ids}, calibs, ports, run_dir, dwell_s, camera_offline_s))
     ds.site = load_site(ds.site_path)
+    write_bus_secrets(ds.site, ds.bus_dir, [buspolicy.one_box(ds.site)],
+                      Layout(router_dir=str(ds.bus_dir / "main" / "router"), listen=(ports.router_endpoint,)))
     return ds
 
 

@@ -180,6 +180,23 @@ def write_bus_secrets(site: Site, out: Path, boxes: list[Box], layout: Layout = 
     return written
 
 
+def share_with_containers(out: Path, box: str) -> None:
+    """Make ``out/<box>``'s passwords and router files readable by the containers' own user.
+
+    The containers run as the image's ``eldercare`` user, whose uid the host user who ran the
+    command does not share, and compose bind-mounts files with their host owner and mode. So the
+    files the containers mount become 0644 and their directories 0755, while ``out`` itself
+    becomes 0700: on the host only its owner (and root) can reach any of them; inside a container
+    only the files mounted into it exist (its own password; the router's directory for the router)."""
+    os.chmod(out, 0o700)
+    for d in (out / box, out / box / "passwords", out / box / "router", out / box / "router" / "tls"):
+        if d.is_dir():
+            os.chmod(d, 0o755)
+            for f in d.iterdir():
+                if f.is_file() and not f.name.startswith("."):
+                    os.chmod(f, 0o644)
+
+
 # ------------------------------------------------------------------------------------------- CA
 def _openssl(*args: str, cwd: Path) -> None:
     if not shutil.which("openssl"):

@@ -1,14 +1,17 @@
-"""``eldercare deploy compose SITE.yaml [--out FILE] [--image NAME] [--secrets env|files]``."""
+"""``eldercare deploy compose SITE.yaml [--out FILE] [--image NAME] [--secrets env|files] [--bus-secrets DIR]``, ``eldercare deploy demo``."""
 from __future__ import annotations
 
 import shlex
 import sys
 from pathlib import Path
 
+from services.common.buspolicy import Box
 from services.common.cli import load_site_or_exit
+from services.common.config.site import Site
 
+from .bussecrets import BusSecretsError, out_problem, share_with_containers, write_bus_secrets
 from .bussecrets import register as register_bus
-from .compose import DEFAULT_IMAGE, ComposeError, Options, compose, relative, render, warnings
+from .compose import DEFAULT_IMAGE, ComposeError, Options, compose, processes, relative, render, warnings
 
 
 def _words(args, site_file: str, opts: Options) -> list[str]:
@@ -20,8 +23,15 @@ def _words(args, site_file: str, opts: Options) -> list[str]:
         words += ["--image", opts.image]
     if opts.secrets != "env":
         words += ["--secrets", opts.secrets]
-    if opts.router_config != Options.router_config:
-        words += ["--router-config", opts.router_config]
+    if not opts.bus_dir:
+        words.append("--no-bus-auth")
+        if opts.router_config != Options.router_config:
+            words += ["--router-config", opts.router_config]
+    else:
+        if opts.bus_dir != Options.bus_dir:
+            words += ["--bus-secrets", opts.bus_dir]
+        if opts.box != Options.box:
+            words += ["--box", opts.box]
     for port in opts.publish_router:
         words += ["--publish-router", str(port)]
     if opts.publish_address:
@@ -38,16 +48,23 @@ def _compose(args) -> int:
     out = Path(args.out) if args.out else None
     project_dir = out.parent if out else Path.cwd()
     site_file = relative(Path(args.site), project_dir)
-    opts = Options(image=args.image, secrets=args.secrets, router_config=relative(Path(args.router_config), project_dir),
+    if args.router_config and not args.no_bus_auth:
+        return _refused(args, ["--router-config: only with --no-bus-auth (with bus authentication the router runs the "
+                               "configuration eldercare deploy bus-secrets generates in --bus-secrets DIR/BOX/router)"])
+    opts = Options(image=args.image, secrets=args.secrets,
+                   router_config=relative(Path(args.router_config or Options.router_config), project_dir),
+                   bus_dir=None if args.no_bus_auth else relative(Path(args.bus_secrets), project_dir) if args.bus_secrets else Options.bus_dir,
+                   box=args.box,
                    publish_router=tuple(args.publish_router), publish_address=args.publish_address, rooms=tuple(args.rooms) if args.rooms else None,
                    site_services=not args.no_site_services)
     try:
         doc = compose(site, site_file, opts)
-    except ComposeError as exc:
-        print(f"{args.site}: cannot run under docker compose:", file=sys.stderr)
-        for line in exc.problems:
-            print(f"  {line}", file=sys.stderr)
-        return 2
+        if opts.bus_dir:
+            prepare_bus_secrets(site, args.site, project_dir / opts.bus_dir, opts)
+    except (ComposeError, BusSecretsError) as exc:
+        return _refused(args, exc.problems)
+    except OSError as exc:
+        return _refused(args, [f"{opts.bus_dir}: cannot write the bus secrets ({exc})"])
     for line in warnings(site, str(Path(site_file).parent), opts):
         print(f"warning: {line}", file=sys.stderr)
     words = _words(args, site_file, opts)
@@ -59,6 +76,43 @@ def _compose(args) -> int:
     else:
         sys.stdout.write(text)
     return 0
+
+
+def _refused(args, problems: list[str]) -> int:
+    print(f"{args.site}: cannot run under docker compose:", file=sys.stderr)
+    for line in problems:
+        print(f"  {line}", file=sys.stderr)
+    return 2
+
+
+def prepare_bus_secrets(site: Site, site_file: str, bus_dir: Path, opts: Options) -> None:
+    """Make sure ``bus_dir/<box>`` holds what the compose file mounts, readable by the containers.
+
+    A box that runs the whole site (no ``--rooms``, alarm and notify here) and no other box in
+    ``bus_dir``: the passwords, dictionary and access control are (re)generated from the site, keeping
+    existing passwords (services.deploy.bussecrets), so a new camera gets its user and its rights.
+    A box of several: they must have been made for all boxes at once by ``eldercare deploy
+    bus-secrets --box ...`` (the routers' link passwords must fit); missing files are named."""
+    problem = out_problem(site_file, str(bus_dir))
+    if problem:
+        raise BusSecretsError([problem.replace("--out", "--bus-secrets")])
+    others = [d.name for d in bus_dir.iterdir() if d.is_dir() and d.name not in (opts.box, "ca")] if bus_dir.is_dir() else []
+    if opts.rooms is None and opts.site_services and not others:
+        header = (f"// Zenoh router of box {opts.box} of site {site.site}: generated by `eldercare deploy compose`.\n"
+                  "// Do not edit: run the command again (after a change of the site file).\n")
+        write_bus_secrets(site, bus_dir, [Box(opts.box, tuple(r.id for r in site.rooms), True)], header=header)
+    else:
+        box_dir = bus_dir / opts.box
+        needed = [box_dir / "router" / "router.json5", box_dir / "router" / "usrpwd.txt"]
+        needed += [box_dir / "passwords" / p.bus_user for p in processes(site, "site.yaml", opts)]
+        if site.mqtt.enabled and opts.site_services:
+            needed.append(box_dir / "passwords" / "mqtt")
+        missing = [str(f) for f in needed if not f.is_file()]
+        if missing:
+            raise BusSecretsError([f"box {opts.box} of several: {', '.join(missing)} missing; make the secrets of every box at once "
+                                   f"with `eldercare deploy bus-secrets {site_file} --out {bus_dir} --box NAME=ROOM,...[,site] ...` "
+                                   "(docs/DEPLOY.md, Bus security)"])
+    share_with_containers(bus_dir, opts.box)
 
 
 def _demo(args) -> int:
@@ -78,7 +132,9 @@ def _demo(args) -> int:
                                  site_id="demo", dwell_s=args.dwell)
     site_file = simsite.write(project, out, checkout)
     opts = Options(image=args.image, publish_address="127.0.0.1")
-    doc = compose(load_site_or_exit(str(site_file)), "site/site.yaml", opts)
+    site = load_site_or_exit(str(site_file))
+    doc = compose(site, "site/site.yaml", opts)
+    prepare_bus_secrets(site, str(site_file), out / opts.bus_dir, opts)  # the demo runs with bus authentication, as a box does
     (out / "docker-compose.yml").write_text(render(doc, shlex.join(["eldercare", "deploy", "demo", args.dir, "--image", args.image])))
     cycle = project.rooms[0].scenario["duration_s"]
     print(f"{out}: the demo project (one room, 4 simulated cameras; a fall every {cycle:.0f} s, confirmed after {args.dwell:g} s on the floor)\n"
@@ -97,8 +153,14 @@ def register(sub) -> None:
     c.add_argument("--image", default=DEFAULT_IMAGE, metavar="NAME", help=f"image of the eldercare services, built from deploy/Dockerfile (default {DEFAULT_IMAGE})")
     c.add_argument("--secrets", choices=("env", "files"), default="env",
                    help="env: alarm and notify read deploy/secrets.env; files: Docker secrets from deploy/secrets/<name> (default env)")
-    c.add_argument("--router-config", default=Options.router_config, metavar="FILE",
-                   help="Zenoh router configuration; its directory is mounted at /etc/zenoh (default %(default)s; linked boxes: router-tls.json5)")
+    c.add_argument("--bus-secrets", metavar="DIR",
+                   help="bus users, passwords and the router's access control (eldercare deploy bus-secrets); a box that runs the "
+                        f"whole site gets them generated here, kept across runs (default {Options.bus_dir} beside the compose file)")
+    c.add_argument("--box", default=Options.box, metavar="NAME", help="which box of --bus-secrets this file runs (default %(default)s)")
+    c.add_argument("--no-bus-auth", action="store_true",
+                   help="no bus authentication or access control: the router runs --router-config (development only)")
+    c.add_argument("--router-config", metavar="FILE",
+                   help=f"with --no-bus-auth: the router's configuration; its directory is mounted at /etc/zenoh (default {Options.router_config})")
     c.add_argument("--publish-router", type=int, action="append", default=[], metavar="PORT",
                    help="publish this router port on the host, for the routers of other boxes (e.g. 7448, TLS)")
     c.add_argument("--publish-address", metavar="ADDRESS",

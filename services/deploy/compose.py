@@ -21,6 +21,7 @@ from typing import Any, Literal
 
 import yaml
 
+from services.common import buspolicy
 from services.common.config import Site
 
 ROUTER = "zenoh"  # service name, so the router is tcp/zenoh:7447 inside the compose network
@@ -54,7 +55,9 @@ class Options:
     secrets: Literal["env", "files"] = "env"  # env: one env file; files: Docker secrets, one file each
     env_file: str = "deploy/secrets.env"
     secrets_dir: str = "deploy/secrets"
-    router_config: str = "deploy/zenoh/router.json5"  # its directory is mounted at /etc/zenoh (TLS files)
+    router_config: str = "deploy/zenoh/router.json5"  # without bus_dir: its directory is mounted at /etc/zenoh
+    bus_dir: str | None = "deploy/bus"  # eldercare deploy bus-secrets output: per-service users, the router's ACL (None: no bus auth)
+    box: str = "main"  # the box of bus_dir this compose file runs
     publish_router: tuple[int, ...] = ()  # router ports other boxes dial (docs/DEPLOY.md)
     publish_address: str | None = None  # host address of published ports (None: every interface)
     rooms: tuple[str, ...] | None = None  # the rooms this box runs (None: all)
@@ -71,6 +74,12 @@ class Process:
     args: tuple[str, ...]
     port: int
     device: str | None = None  # a V4L2 camera the container needs
+    instance: str = "main"  # capture: ROOM.CAMERA; tracker: ROOM
+
+    @property
+    def bus_user(self) -> str:
+        """Its Zenoh user (services.common.buspolicy): ``capture.living.cam1``, ``tracker.living``, ``alarm``."""
+        return buspolicy.user_of(self.service, self.instance)
 
 
 def bind(path: str) -> str:
@@ -96,11 +105,11 @@ def processes(site: Site, site_file_name: str, opts: Options = Options()) -> lis
             device = (m.group(1) or f"/dev/video{m.group(2)}") if m else None
             out.append(Process(f"capture-{room.id}-{cam.id}".lower(), "capture",
                                ("capture", *site_arg, "--room", room.id, "--camera", cam.id, "--host", "0.0.0.0", "--port", str(port)),
-                               port, device))
+                               port, device, f"{room.id}.{cam.id}"))
     for room in rooms:
         port = ports.tracker.port + site.instance_index(room.id)
         out.append(Process(f"tracker-{room.id}".lower(), "tracker",
-                           ("tracker", *site_arg, "--room", room.id, "--host", "0.0.0.0", "--port", str(port)), port))
+                           ("tracker", *site_arg, "--room", room.id, "--host", "0.0.0.0", "--port", str(port)), port, instance=room.id))
     for name in ("alarm", "notify") if opts.site_services else ():
         port = getattr(ports, name).port
         out.append(Process(name, name, (name, *site_arg, "--host", "0.0.0.0", "--port", str(port), "--data-dir", DATA_DIR), port))
@@ -191,7 +200,24 @@ def _eldercare_service(p: Process, site_dir: str, opts: Options) -> dict[str, An
     if p.device:
         svc["devices"] = [f"{p.device}:{p.device}"]
         svc["group_add"] = ["video"]
+    if opts.bus_dir:
+        svc["environment"]["ELDERCARE_BUS_USER"] = p.bus_user
+        svc.setdefault("secrets", []).append({"source": bus_secret(p.bus_user), "target": "bus_password"})
     return svc
+
+
+def bus_secret(user: str) -> str:
+    """The compose secret that holds one bus user's password (target ``bus_password`` in its container)."""
+    return f"bus-{user}"
+
+
+def bus_router_dir(opts: Options) -> str:
+    """The box's router directory under ``bus_dir`` (mounted at /etc/zenoh)."""
+    return f"{opts.bus_dir}/{opts.box}/router"
+
+
+def _bus_secrets(procs: list[Process], opts: Options) -> dict[str, Any]:
+    return {bus_secret(p.bus_user): {"file": bind(f"{opts.bus_dir}/{opts.box}/passwords/{p.bus_user}")} for p in procs}
 
 
 def router_port(site: Site) -> int:
@@ -216,12 +242,15 @@ def _mqtt_bridge(site: Site, site_dir: str, site_file_name: str, procs: list[Pro
     if clash:
         raise ComposeError([f"services: mqtt and {clash[0]} would both listen on port {port}; set services.mqtt.port to a free one"])
     args = ("mqtt", "--site", f"{CONFIG_DIR}/{site_file_name}", "--host", "0.0.0.0", "--port", str(port))
-    svc = _eldercare_service(Process("mqtt", "mqtt", args, port), site_dir, opts)
+    proc = Process("mqtt", "mqtt", args, port)
+    svc = _eldercare_service(proc, site_dir, opts)
     if opts.secrets == "env":
         svc["env_file"] = [bind(opts.env_file)]
     else:
-        svc["secrets"] = list(MQTT_SECRETS)
+        svc["secrets"] = [*MQTT_SECRETS, *svc.get("secrets", [])]
         doc.setdefault("secrets", {}).update({n: {"file": bind(f"{opts.secrets_dir}/{n}")} for n in MQTT_SECRETS})
+    if opts.bus_dir:
+        doc.setdefault("secrets", {}).update(_bus_secrets([proc], opts))
     doc["services"]["mqtt"] = svc
 
 
@@ -236,7 +265,7 @@ def compose(site: Site, site_file: str, opts: Options = Options()) -> dict[str, 
     problems = check(site, procs, opts)
     if problems:
         raise ComposeError(problems)
-    router_config = PurePosixPath(opts.router_config)
+    router_config = PurePosixPath(f"{bus_router_dir(opts)}/router.json5" if opts.bus_dir else opts.router_config)
     router = _container(opts, ["router", "--config", f"{ROUTER_DIR}/{router_config.name}"],
                         ROUTER_HEALTHCHECK.format(port=router_port(site)))
     router["healthcheck"]["start_period"] = "10s"
@@ -253,6 +282,8 @@ def compose(site: Site, site_file: str, opts: Options = Options()) -> dict[str, 
     if opts.secrets == "files" and used:
         names = sorted({n for s in used for n in SECRETS_OF[s]})
         doc["secrets"] = {n: {"file": bind(f"{opts.secrets_dir}/{n}")} for n in names}
+    if opts.bus_dir:
+        doc.setdefault("secrets", {}).update(_bus_secrets(procs, opts))
     _mqtt_bridge(site, site_dir, site_path.name, procs, opts, doc)
     return doc
 

@@ -38,9 +38,10 @@ def test_checked_in_compose_file_follows_the_compose_specification():
 
 @pytest.mark.parametrize("opts", [
     {"secrets": "files"},
-    {"rooms": ("bedroom",), "site_services": False, "router_config": "deploy/zenoh/router-tls.json5", "publish_router": (7448,)},
+    {"rooms": ("bedroom",), "site_services": False, "box": "bedroom", "publish_router": (7448,)},
     {"rooms": ("living",), "image": "registry.example.org/eldercare:0.1.0"},
-], ids=["docker-secrets", "linked-box-without-alarm", "one-room-own-image"])
+    {"bus_dir": None, "router_config": "deploy/zenoh/router-tls.json5"},
+], ids=["docker-secrets", "linked-box-without-alarm", "one-room-own-image", "no-bus-auth"])
 def test_every_variant_follows_the_compose_specification(opts):
     assert problems(compose_of(example_data(), **opts)) == []
 
@@ -110,7 +111,7 @@ def test_services_restart_wait_for_the_router_and_mount_the_site_read_only():
     services = compose_of(example_data())["services"]
     assert services["zenoh"]["image"] == DEFAULT_IMAGE  # the router is `eldercare router` of the one image
     assert services["zenoh"]["command"] == ["router", "--config", "/etc/zenoh/router.json5"]
-    assert services["zenoh"]["volumes"] == ["./deploy/zenoh:/etc/zenoh:ro"]
+    assert services["zenoh"]["volumes"] == ["./deploy/bus/main/router:/etc/zenoh:ro"]
     for name, svc in services.items():
         assert svc["restart"] == "unless-stopped"
         if name != "zenoh":
@@ -133,11 +134,42 @@ def test_secrets_reach_only_alarm_and_notify_from_the_env_file_or_docker_secrets
     assert {n for n, s in env["services"].items() if "env_file" in s} == {"alarm", "notify"}
     assert env["services"]["notify"]["env_file"] == ["./deploy/secrets.env"]
     files = compose_of(example_data(), secrets="files")
-    assert set(files["secrets"]) == set(NAMES)
-    assert all(s["file"] == f"./deploy/secrets/{n}" for n, s in files["secrets"].items())
-    assert files["services"]["alarm"]["secrets"] == ["api_token"]
-    assert set(files["services"]["notify"]["secrets"]) <= set(NAMES)
-    assert not any("secrets" in s or "env_file" in s for n, s in files["services"].items() if n not in ("alarm", "notify"))
+    app = {n: s for n, s in files["secrets"].items() if not n.startswith("bus-")}
+    assert set(app) == set(NAMES)
+    assert all(s["file"] == f"./deploy/secrets/{n}" for n, s in app.items())
+
+    def app_secrets(svc: dict) -> list:
+        return [s for s in svc.get("secrets", []) if isinstance(s, str)]
+    assert app_secrets(files["services"]["alarm"]) == ["api_token"]
+    assert set(app_secrets(files["services"]["notify"])) <= set(NAMES)
+    assert not any(app_secrets(s) or "env_file" in s for n, s in files["services"].items() if n not in ("alarm", "notify"))
+
+
+@pytest.mark.parametrize("secrets", ["env", "files"])
+def test_every_service_has_its_own_bus_user_and_only_its_own_password(secrets):
+    doc = compose_of(example_data(), secrets=secrets)
+    users = {}
+    for name, svc in doc["services"].items():
+        if name == "zenoh":
+            assert svc["command"] == ["router", "--config", "/etc/zenoh/router.json5"]
+            assert svc["volumes"] == ["./deploy/bus/main/router:/etc/zenoh:ro"]
+            assert "secrets" not in svc and "ELDERCARE_BUS_USER" not in svc["environment"]
+            continue
+        user = svc["environment"]["ELDERCARE_BUS_USER"]
+        bus = [s for s in svc["secrets"] if isinstance(s, dict)]
+        assert bus == [{"source": f"bus-{user}", "target": "bus_password"}], name
+        assert doc["secrets"][f"bus-{user}"] == {"file": f"./deploy/bus/main/passwords/{user}"}
+        users[name] = user
+    assert users["capture-living-cam2"] == "capture.living.cam2" and users["tracker-bedroom"] == "tracker.bedroom"
+    assert users["alarm"] == "alarm" and users["notify"] == "notify"
+    assert len(set(users.values())) == len(users)  # nobody shares a user
+
+
+def test_without_bus_auth_the_router_runs_the_given_configuration_and_nobody_has_a_bus_user():
+    doc = compose_of(example_data(), bus_dir=None, router_config="deploy/zenoh/router-tls.json5")
+    assert doc["services"]["zenoh"]["command"] == ["router", "--config", "/etc/zenoh/router-tls.json5"]
+    assert not any("ELDERCARE_BUS_USER" in s["environment"] for s in doc["services"].values())
+    assert not any(n.startswith("bus-") for n in doc.get("secrets", {}))
 
 
 def test_a_usb_camera_gets_its_device_and_the_video_group():
@@ -150,12 +182,11 @@ def test_a_usb_camera_gets_its_device_and_the_video_group():
 def test_boxes_of_one_site_split_its_rooms_and_only_one_runs_alarm_and_notify():
     data = example_data()
     main_box = compose_of(data, rooms=("living",))["services"]
-    other = compose_of(data, rooms=("bedroom",), site_services=False, router_config="deploy/zenoh/router-tls.json5",
-                       publish_router=(7448,))["services"]
+    other = compose_of(data, rooms=("bedroom",), site_services=False, box="bedroom", publish_router=(7448,))["services"]
     every = compose_of(data)["services"]
     assert set(main_box) | set(other) == set(every) and set(main_box) & set(other) == {"zenoh"}
     assert "alarm" not in other and "alarm" in main_box
-    assert other["zenoh"]["command"] == ["router", "--config", "/etc/zenoh/router-tls.json5"]
+    assert other["zenoh"]["volumes"] == ["./deploy/bus/bedroom/router:/etc/zenoh:ro"]
     assert other["zenoh"]["ports"] == ["7448:7448"]
     # a box keeps its ports: a camera's port is its index in the whole site
     assert _flag(other["capture-bedroom-cam1"]["command"], "--port") == _flag(every["capture-bedroom-cam1"]["command"], "--port")
@@ -211,9 +242,12 @@ def test_cli_warns_when_secrets_would_be_mounted_with_the_site(tmp_path, capsys,
         site = tmp_path / where
         site.parent.mkdir(parents=True, exist_ok=True)
         site.write_text(yaml.safe_dump(data))
-        rc, _, err = _generate(capsys, monkeypatch, str(site), "--out", out)
+        rc, _, err = _generate(capsys, monkeypatch, str(site), "--out", out, "--no-bus-auth")
         assert rc == 0
         assert ("deploy/secrets.env is inside the site's directory" in err) == warned, (where, err)
+        # with bus authentication the passwords would be mounted into every container: refused, not warned
+        rc, _, err = _generate(capsys, monkeypatch, str(site), "--out", out)
+        assert (rc == 2 and "--bus-secrets" in err and "every service could read every password" in err) == warned, (where, err)
 
 
 def test_out_file_paths_are_relative_to_its_directory(tmp_path, capsys, monkeypatch):

@@ -6,8 +6,11 @@ No Docker engine here, so the container is replaced by what it would run: the im
 provides is rewritten: ``/config`` (the mounted site directory) becomes a copy of the site
 directory whose bus endpoint is a real router on 127.0.0.1 and whose cameras read local files
 (no traffic to the example's camera addresses), ``--host 0.0.0.0`` becomes 127.0.0.1, each
-``--port`` a free port and ``/data`` a temporary directory.  Then ``/livez`` must answer 200, and
-the service's own healthcheck command must exit 0 exactly when ``/readyz`` answers 200.
+``--port`` a free port and ``/data`` a temporary directory. The bus is authenticated as in a box:
+``eldercare deploy bus-secrets`` makes the users, passwords and access control of that site, the
+router runs that configuration, and each service gets its compose secret ``bus_password`` (its own
+password file) with its ``ELDERCARE_BUS_USER``.  Then ``/livez`` must answer 200, and the
+service's own healthcheck command must exit 0 exactly when ``/readyz`` answers 200.
 """
 from __future__ import annotations
 
@@ -15,10 +18,12 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import httpx
 import yaml
 
+from bus_security.secured import RouterProc, cli
 from helpers.procs import eldercare, free_port, stop
 
 from .spec import CHECKED_IN, EXAMPLE_DIR, ROOT
@@ -90,8 +95,13 @@ def healthcheck(test: list[str], port: int, compose_port: str) -> int:
     return subprocess.run([sys.executable, *test[2:3], code], capture_output=True, timeout=30).returncode
 
 
-def service_env(svc: dict, secrets_dir) -> dict[str, str]:
+def service_env(svc: dict, secrets_dir, doc: dict, bus_dir) -> dict[str, str]:
     env = {k: str(v) for k, v in svc.get("environment", {}).items()}
+    for s in svc.get("secrets", []):
+        if isinstance(s, dict) and s["target"] == "bus_password":  # compose mounts it at /run/secrets/bus_password
+            source = doc["secrets"][s["source"]]["file"]
+            assert source.startswith("./deploy/bus/main/passwords/"), source
+            env["ELDERCARE_BUS_PASSWORD_FILE"] = str(bus_dir / "main" / "passwords" / Path(source).name)
     for f in svc.get("env_file", []):
         assert f == "./deploy/secrets.env"
         env.update(env_file(ROOT / "deploy" / "secrets.env.example"))
@@ -100,9 +110,15 @@ def service_env(svc: dict, secrets_dir) -> dict[str, str]:
     return env
 
 
-def test_every_compose_service_starts_as_a_plain_process(tmp_path, router):
+def test_every_compose_service_starts_as_a_plain_process(tmp_path):
     doc = yaml.safe_load(CHECKED_IN.read_text())
-    site_dir = local_site(tmp_path, router.endpoint)
+    port = free_port()
+    site_dir = local_site(tmp_path, f"tcp/127.0.0.1:{port}")
+    bus_dir = tmp_path / "bus"
+    r = cli("deploy", "bus-secrets", str(site_dir / "site.yaml"), "--out", str(bus_dir), "--router-dir", str(bus_dir / "main" / "router"),
+            "--listen", f"tcp/127.0.0.1:{port}")
+    assert r.returncode == 0, r.stderr
+    router = RouterProc(bus_dir / "main" / "router" / "router.json5", port)
     secrets_dir = tmp_path / "run-secrets"
     secrets_dir.mkdir()
     services = {n: s for n, s in doc["services"].items() if n != "zenoh"}
@@ -111,7 +127,7 @@ def test_every_compose_service_starts_as_a_plain_process(tmp_path, router):
     def start(name: str) -> None:
         args, port = local_command(services[name]["command"], site_dir, tmp_path / f"{name}-data")
         assert port, f"{name}: no --port in {services[name]['command']}"
-        started[name] = (eldercare(*args, env=service_env(services[name], secrets_dir)), port)
+        started[name] = (eldercare(*args, env=service_env(services[name], secrets_dir, doc, bus_dir)), port)
 
     try:
         for name in services:
@@ -131,9 +147,11 @@ def test_every_compose_service_starts_as_a_plain_process(tmp_path, router):
             assert (rc == 0) == (status == 200), f"{name}: healthcheck exit {rc} but /readyz {status}"
             ready[name] = status == 200
         assert ready["alarm"], "alarm is not ready with its router up"
+        assert ready["notify"], "notify is not ready with its router up"
         assert not ready["capture-living-cam1"], "a capture whose camera cannot be opened must not be ready"
         assert (tmp_path / "alarm-data" / "alarms.db").exists() and (tmp_path / "notify-data" / "outbox.db").exists()
     finally:
         for proc, _ in started.values():
             stop(proc)
+        router.stop()
     assert set(started) == set(services)

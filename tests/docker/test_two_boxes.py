@@ -2,9 +2,12 @@
 
 Box "main" runs the living room (empty), alarm and notify, and accepts the other box's router on
 7448 (``--publish-router 7448``); box "bedroom" runs only the bedroom's captures and tracker
-(``--rooms bedroom --no-site-services``) and its router dials main's. Both use
-``deploy/zenoh/router-tls.json5`` with its PER BOX lines set as docs/DEPLOY.md says, and
-certificates of one home CA made the way the docs make them. The boxes are separate bridge
+(``--rooms bedroom --no-site-services --box bedroom``) and its router dials main's. The bus
+secrets of both boxes are made at once on "the installer's machine" as docs/DEPLOY.md says
+(``eldercare deploy bus-secrets --box main=living,site --box bedroom=bedroom`` and ``eldercare
+deploy ca``) and each box gets its own ``deploy/bus/<box>/``: every service has its own user and
+password, each router its generated access control, and the routers link over mutual TLS with
+certificates of the site's CA. The boxes are separate bridge
 networks; the link goes through the host, as between two machines of a home network: main
 publishes 7448 on the bedroom network's gateway address, which the bedroom's router dials (and
 which main's certificate names). A fall in the bedroom is confirmed by main's alarm and notified
@@ -17,6 +20,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 from contextlib import ExitStack
@@ -39,36 +43,24 @@ ARTIFACTS = ROOT / "test-artifacts" / "docker"
 pytestmark = pytest.mark.timeout(900)
 
 
-def openssl(*args: str, cwd) -> None:
-    subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True, timeout=30)
+BOXES = ("--box", "main=living,site", "--box", "bedroom=bedroom")
 
 
-def certificates(d, san_ip: str) -> None:
-    """docs/DEPLOY.md's commands: one home CA, box-main and box-bedroom; main's certificate names ``san_ip``."""
-    openssl("req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes", "-days", "2",
-            "-subj", "/CN=eldercare-home-ca", "-keyout", "ca-key.pem", "-out", "ca.pem", cwd=d)
-    for box in ("main", "bedroom"):
-        (d / "ext.cnf").write_text(f"subjectAltName=DNS:box-{box}.home.arpa,IP:{san_ip}\nextendedKeyUsage=serverAuth,clientAuth\n")
-        openssl("req", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes", "-subj", f"/CN=box-{box}",
-                "-keyout", f"box-{box}-key.pem", "-out", f"box-{box}.csr", cwd=d)
-        openssl("x509", "-req", "-in", f"box-{box}.csr", "-CA", "ca.pem", "-CAkey", "ca-key.pem", "-CAcreateserial",
-                "-days", "2", "-extfile", "ext.cnf", "-out", f"box-{box}.pem", cwd=d)
+def bus_secrets(site: Path, out: Path, link: str | None) -> None:
+    """docs/DEPLOY.md's commands on the installer's machine: both boxes' users, passwords and routers
+    (the bedroom's router dials the hub at ``link``:7448) and the site's CA with a certificate per box."""
+    hub = ("--hub-endpoint", f"tls/{link}:7448") if link else ()
+    for args in (("bus-secrets", str(site), "--out", str(out), *BOXES, *hub),
+                 ("ca", str(site), "--out", str(out), *BOXES, *(("--san", f"IP:{link}") if link else ()))):
+        proc = subprocess.run([sys.executable, "-m", "services.cli", "deploy", *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
 
 
-def install_tls(stack: Stack, certs, box: str, dial: str | None) -> None:
-    """The box's deploy/zenoh/: router-tls.json5 with its PER BOX connect line, tls/ca.pem, box.pem, box-key.pem."""
-    zdir = stack.dir / "deploy" / "zenoh"
-    conf = (zdir / "router-tls.json5").read_text()
-    per_box = 'endpoints: ["tls/box-main.home.arpa:7448"],'
-    assert per_box in conf
-    dials = f'endpoints: ["tls/{dial}"],' if dial else "endpoints: [],"
-    (zdir / "router-tls.json5").write_text(conf.replace(per_box, dials))
-    tls = zdir / "tls"
-    tls.mkdir(exist_ok=True)
-    for src, dst in (("ca.pem", "ca.pem"), (f"box-{box}.pem", "box.pem"), (f"box-{box}-key.pem", "box-key.pem")):
-        (tls / dst).write_bytes((certs / src).read_bytes())
-        (tls / dst).chmod(0o600 if "key" in dst else 0o644)
-        subprocess.run(["chown", "999:999", str(tls / dst)], check=False)  # the router runs as user eldercare (uid 999)
+def install_bus(stack: Stack, out: Path, box: str) -> None:
+    """Copy the box's own deploy/bus/<box>/ to it (nothing of the other box, nor the CA's key)."""
+    dst = stack.dir / "deploy" / "bus" / box
+    shutil.rmtree(dst, ignore_errors=True)
+    shutil.copytree(out / box, dst)
 
 
 def write_artifacts(main: Stack, bedroom: Stack) -> None:
@@ -86,22 +78,27 @@ def boxes(image, versions, tmp_path_factory):
                     offline_s=30.0, site_extra=extra)
     main = Stack(project_name("ecmain"), project_dir("box-main"), compose, image.ref, rooms, dwell_s=DWELL_S, sms=False,
                  offline_s=30.0, site_extra=extra, token=bedroom.token, alarm_port=bedroom.alarm_port, notify_port=bedroom.notify_port)
-    tls = ("--router-config", "deploy/zenoh/router-tls.json5")
+    bus = tmp_path_factory.mktemp("installer") / "bus"
+    bedroom_args = ("--rooms", "bedroom", "--no-site-services", "--box", "bedroom")
     with ExitStack() as cleanup:
         for stack in (bedroom, main):
             cleanup.callback(lambda s=stack: remove_project(s.name, s.dir, s.compose))
         cleanup.callback(write_artifacts, main, bedroom)
         bedroom.write()
-        bedroom.generate("--rooms", "bedroom", "--no-site-services", *tls)
+        bus_secrets(bedroom.dir / "site" / "site.yaml", bus, None)  # its network (and so the link address) comes with its project
+        install_bus(bedroom, bus, "bedroom")
+        bedroom.generate(*bedroom_args)
         bedroom.c("up", "--no-start", "--no-build")
         link = bedroom.network_gateway()  # the bedroom box reaches "the main box" here
+        bus_secrets(bedroom.dir / "site" / "site.yaml", bus, link)  # again with the hub's address: the passwords are kept
         main.publish_address = link
         main.write()
-        main.generate("--rooms", "living", "--publish-router", "7448", *tls)
-        certs = tmp_path_factory.mktemp("certs")
-        certificates(certs, link)
-        install_tls(main, certs, "main", None)
-        install_tls(bedroom, certs, "bedroom", f"{link}:7448")
+        install_bus(main, bus, "main")
+        install_bus(bedroom, bus, "bedroom")
+        main.generate("--rooms", "living", "--publish-router", "7448")
+        bedroom.generate(*bedroom_args)
+        FACTS["bus_users"] = {"main": sorted(p.name for p in (main.dir / "deploy" / "bus" / "main" / "passwords").iterdir()),
+                              "bedroom": sorted(p.name for p in (bedroom.dir / "deploy" / "bus" / "bedroom" / "passwords").iterdir())}
         main.c("up", "--no-start", "--no-build")
         main.epoch = bedroom.epoch = time.time()
         main.write()
