@@ -20,6 +20,8 @@ from __future__ import annotations
 import json
 import logging
 import queue
+import re
+import socket
 import threading
 import time
 from collections import Counter
@@ -153,10 +155,14 @@ class Bus:
         self.publish_errors = 0
         self.rejected_total = 0
         self.open_error: str | None = None
+        self._open_since: float | None = None  # monotonic time the first try to open began
+        self._diagnosis: tuple[float, str] | None = None  # (monotonic time, why the session is not open)
 
     # ---------------------------------------------------------------- session
     def open(self) -> "Bus":
         """Open the session (blocks until the router answers in client mode)."""
+        if self._open_since is None:
+            self._open_since = time.monotonic()
         try:
             session = zenoh.open(zenoh_config(self.cfg))
         except zenoh.ZError as exc:
@@ -209,7 +215,8 @@ class Bus:
         """None when usable, else the reason it is not."""
         if self.session is None:
             where = ", ".join(self.cfg.connect) or "peers"
-            return f"bus: connecting to {where}" + (f" ({self.open_error})" if self.open_error else "")
+            why = self._why_not_open()
+            return f"bus: connecting to {where}" + (f": {why}" if why else f" ({self.open_error})" if self.open_error else "")
         if not self.connected():
             return f"bus: no Zenoh router reachable at {', '.join(self.cfg.connect)}"
         if self._own_supervisor:
@@ -217,6 +224,28 @@ class Bus:
             if dead:
                 return "bus: " + "; ".join(dead)
         return None
+
+    def _why_not_open(self) -> str | None:
+        """Client mode, trying for longer than ``refused_after_s``: does a router listen there at all?
+
+        Zenoh says nothing to a client it refuses (a wrong user or password: the router closes the
+        link, the client retries); a TCP probe of the endpoints tells that from a router that is
+        down or unreachable. Probed at most every 2 s (readiness is asked by health checks)."""
+        if self.cfg.mode != "client" or self._open_since is None or time.monotonic() - self._open_since < self.cfg.refused_after_s:
+            return None
+        now = time.monotonic()
+        if self._diagnosis and now - self._diagnosis[0] < 2.0:
+            return self._diagnosis[1]
+        answering = [e for e in self.cfg.connect if _accepts_tcp(e)]
+        if answering:
+            why = (f"a router accepts connections at {', '.join(answering)} but has not let this session in for "
+                   f"{now - self._open_since:.0f} s: refused? ({buspolicy.describe_credentials(self.cfg)})")
+            if not self._diagnosis or not self._diagnosis[1].startswith("a router accepts"):
+                log.error("bus: %s", why)
+        else:
+            why = "no router answers there"
+        self._diagnosis = (now, why)
+        return why
 
     def close(self) -> None:
         with self._lock:
@@ -336,3 +365,15 @@ def run_router(listen: list[str], stop: threading.Event | None = None) -> None:
     with zenoh.open(conf):
         log.info("zenoh router listening on %s", ", ".join(listen))
         (stop or threading.Event()).wait()
+
+
+def _accepts_tcp(endpoint: str, timeout_s: float = 0.5) -> bool:
+    """Whether something accepts a TCP connection at a tcp/ or tls/ endpoint (HOST:PORT)."""
+    m = re.match(r"^(?:tcp|tls)/\[?([^\]]+?)\]?:(\d+)(?:#.*)?$", endpoint)
+    if not m:
+        return False
+    try:
+        socket.create_connection((m.group(1), int(m.group(2))), timeout=timeout_s).close()
+        return True
+    except OSError:
+        return False

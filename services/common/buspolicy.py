@@ -114,6 +114,15 @@ def credentials(cfg: BusConfig) -> tuple[str, str] | None:
     return user, password
 
 
+def describe_credentials(cfg: BusConfig) -> str:
+    """Which bus user this process gives and where its password comes from, without the password."""
+    user = cfg.user or os.environ.get("ELDERCARE_BUS_USER", "").strip()
+    if not user:
+        return "no bus user set (ELDERCARE_BUS_USER): a router with authentication refuses the session"
+    where = f"file {cfg.password_file}" if cfg.password_file else secrets.describe("bus_password")
+    return f"bus user {user}, password from {where}"
+
+
 def one_box(site: Site, name: str = "main") -> Box:
     return Box(name, tuple(r.id for r in site.rooms), True)
 
