@@ -143,8 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         print(f"{r['mode']:<14} {r['received']:>5}/{r['sent']:<4} {r['latency_ms_median']:>9} {r['latency_ms_p95']:>8} "
               f"{r['latency_ms_p99']:>8} {r['router_cpu_pct']:>10}%")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"rate": args.rate, "seconds": args.seconds, "bytes": args.bytes, "results": results}, indent=2))
+    if args.json:  # one more run beside the earlier ones (bench/report.py renders them all)
+        path = Path(args.json)
+        doc = json.loads(path.read_text()) if path.is_file() else {"section": "bus_security", "runs": []}
+        doc["command"] = ".venv/bin/python bench/bench_bus_security.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        doc["runs"].append({"rate": args.rate, "seconds": args.seconds, "bytes": args.bytes, "date": time.strftime("%Y-%m-%d"),
+                            "load_avg": f"{os.getloadavg()[0]:.1f}", "results": results})
+        path.write_text(json.dumps(doc, indent=2) + "\n")
     return 0
 
 

@@ -33,6 +33,7 @@ SECTIONS = [
     ("notify", "Notify"),
     ("system", "Whole system: memory, bus bandwidth, end-to-end latency"),
     ("scale", "Rooms per box: a scale test over a real Zenoh router"),
+    ("bus_security", "Bus security: authentication, access control and TLS"),
     ("pictures", "Pictures"),
 ]
 
@@ -513,6 +514,44 @@ bus). CPU: user + system time of each process over the window ÷ its length. Sta
         + ", ".join(f"{k} {v:.0f} MB" for k, v in sorted(peak.items())) + "."])
 
 
+def s_bus_security(rec: dict | None) -> str:
+    head = """A real router (`eldercare router --config`, its own process) per configuration, made from what
+`eldercare deploy bus-secrets` and `eldercare deploy ca` generate for the example site; a
+`capture.living.cam1` session puts payloads of the mean masks message's size (Capture above) on
+its masks key at a fixed rate, a `tracker.living` session in the same process receives them;
+latency = arrival - send on one clock; router CPU = the router process's user+system time over
+the run, in % of one core. `tcp`: no authentication, no access control; `tcp+auth+acl`: the
+generated configuration (user/password for every session, default-deny access control);
+`tls`: TLS between sessions and router, nothing else; `tls+auth+acl`: both. Each run appends
+to `bench/results/bus_security.json` (not part of `make bench`: it needs `openssl`). Commands:
+
+    .venv/bin/python bench/bench_bus_security.py --seconds 10 --json bench/results/bus_security.json
+    .venv/bin/python bench/bench_bus_security.py --rate 2000 --seconds 5 --json bench/results/bus_security.json"""
+    bad = failure(rec, ".venv/bin/python bench/bench_bus_security.py --seconds 10 --json bench/results/bus_security.json")
+    if bad:
+        return head + "\n\n" + bad
+    runs = rec.get("runs") or []
+    rows, n_of = [], {}
+    for run in runs:
+        key = (run["rate"], run["seconds"])
+        n_of[key] = n_of.get(key, 0) + 1
+        for i, x in enumerate(run["results"]):
+            what = f"{run['rate']:g}/s, {run['seconds']:g} s, {run['bytes']} B (run {n_of[key]}, {run.get('date', '?')}, load {run.get('load_avg', '?')})" if i == 0 else ""
+            rows.append([what, x["mode"], f"{x['received']}/{x['sent']}", f"{x['latency_ms_median']:.2g}", f"{x['latency_ms_p95']:.2g}",
+                         f"{x['latency_ms_p99']:.2g}", f"{x['router_cpu_pct']:.1f}%"])
+    spans = []
+    for mode in dict.fromkeys(x["mode"] for run in runs for x in run["results"]):
+        meds = [x["latency_ms_median"] for run in runs for x in run["results"] if x["mode"] == mode]
+        cpu = [x["router_cpu_pct"] for run in runs for x in run["results"] if x["mode"] == mode and run["rate"] <= 200]
+        spans.append(f"`{mode}` median {min(meds):.2g} to {max(meds):.2g} ms" + (f", router CPU at ≤ 200/s {min(cpu):.1f} to {max(cpu):.1f}%" if cpu else ""))
+    lost = sum(x["sent"] - x["received"] for run in runs for x in run["results"])
+    tail = ("Over all runs: " + "; ".join(spans) + f". Messages lost: {lost} in all (masks are published with DROP congestion "
+            "control, as capture does). Authentication is paid once per session (at connection); the access-control check and "
+            "TLS are per message. On a shared machine the tails (p95, p99) are other jobs' scheduling: compare them between "
+            "runs of one configuration before reading a cost into them.")
+    return "\n\n".join([head, (rec.get("note") or "") + ".", table(["rate", "configuration", "received", "median ms", "p95 ms", "p99 ms", "router CPU"], rows), tail])
+
+
 def s_pictures(rec: dict | None) -> str:
     pngs = sorted(PICTURES.glob("*.png")) if PICTURES.exists() else []
     head = """Per scenario, `docs/bench/<scenario>.png` (`bench/plots.py`, drawn with OpenCV from the traces
@@ -529,7 +568,7 @@ faller reached the floor as a vertical line."""
 
 RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "capture_option": s_capture_option, "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
           "capture": s_capture, "simulator": s_simulator, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
-          "pictures": s_pictures}
+          "bus_security": s_bus_security, "pictures": s_pictures}
 SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results
 
 

@@ -56,6 +56,11 @@ def fixture():
         "notify": {**rec("notify", None), "ok": False, "error": "RuntimeError: alarm bench-0: no Twilio request within 10 s"},
         "capture_option": rec("capture_option", {"capture": {"ghost_edge_ratio": 2.0}, "rows": [
             {"scenario": "walk", "seconds": 20, "defaults": summary(0.05), "option": {**summary(0.04), "longest_phantom_s": 1.5}}]}),
+        "bus_security": {"section": "bus_security", "command": "bench/bench_bus_security.py", "runs": [
+            {"rate": 200.0, "seconds": 10.0, "bytes": 1076, "date": "2025-01-01", "load_avg": "1.0", "results": [
+                {"mode": "tcp", "sent": 2000, "received": 2000, "latency_ms_median": 0.44, "latency_ms_p95": 4.0, "latency_ms_p99": 76.0, "router_cpu_pct": 3.3},
+                {"mode": "tcp+auth+acl", "sent": 2000, "received": 1990, "latency_ms_median": 0.53, "latency_ms_p95": 0.89, "latency_ms_p99": 4.7,
+                 "router_cpu_pct": 4.2}]}]},
     }
 
 
@@ -73,6 +78,8 @@ def test_every_section_renders_with_its_command_and_machine_and_failures_say_so(
     assert "Not run yet" in text  # the system section has no results in the fixture
     assert "¹ not run by this command" in text  # day-in-the-flat was kept from an earlier full run
     assert "False alarms per simulated hour of ordinary life" in text and "ours **2.22**" in text  # 1 alarm in 27 min
+    assert "| 200/s, 10 s, 1076 B (run 1, 2025-01-01, load 1.0) | tcp | 2000/2000 | 0.44 | 4 | 76 | 3.3% |" in text
+    assert "|  | tcp+auth+acl | 1990/2000 | 0.53 | 0.89 | 4.7 | 4.2% |" in text and "Messages lost: 10 in all" in text
 
 
 def test_fall_metrics_count_detections_false_alarms_and_delays():
