@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
+from helpers.key_owners import KeyOwners
 from services.common import keys
-from services.common.bus import Bus
-from services.common.config.site import BusConfig
+from services.common.config import load_site
 from services.common.messages import ServiceStatus, encode
 from services.common.schema import AlarmEvent, CameraState, Tracks
 from services.sim.scenario import load_scenario
@@ -157,8 +157,9 @@ def test_router_restart_camera_failure_and_garbage_during_a_fall_still_alarm_and
     assert eventually(cam2_down, 5, 0.2), demo.status("capture-cam2")
     assert eventually(lambda: demo.status("capture-cam2")["camera"]["state"] == "online", 20, 0.3)
 
-    # garbage on every subscribed key: counted as rejected, nobody stops
-    bus = Bus(BusConfig(mode="client", connect=[state["router"]]), "drill/garbage").open()
+    # garbage on every subscribed key, each sent as the service whose key it is (the demo's bus is
+    # authenticated, with the generated access control): counted as rejected, nobody stops
+    bus = KeyOwners(load_site(state["site"]), state["router"], demo.run_dir / "bus" / "main" / "passwords")
     try:
         for key, payloads in garbage(state["site_id"], state["room"], state["cameras"]).items():
             for p in payloads:
@@ -174,7 +175,8 @@ def test_router_restart_camera_failure_and_garbage_during_a_fall_still_alarm_and
     assert eventually(rejected_everywhere, 10, 0.3), {n: demo.status(n)["bus"] for n in listeners}
     masks_sub = demo.status("tracker")["bus"]["subscriptions"][keys.all_masks(state["site_id"], state["room"])]
     assert any("bad magic" in r for r in masks_sub["rejected"]) and any("expected a 'masks' message" in r for r in masks_sub["rejected"]), masks_sub
-    assert demo.metric("alarm", "eldercare_alarm_input_rejected", reason="tracks: unknown room") == 1.0
+    # tracks of a room the site does not have, sent as the living room's tracker: the router's access control drops them
+    assert not demo.metric("alarm", "eldercare_alarm_input_rejected", reason="tracks: unknown room")
     assert {n: p["pid"] for n, p in demo.state()["processes"].items() if n != "router"} == {n: p for n, p in pids.items() if n != "router"}
 
     _, _, c = demo.wait_line(CONFIRMED, 60)
