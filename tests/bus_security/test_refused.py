@@ -9,9 +9,9 @@ from services.common.bus import Bus
 from .secured import Secured, wait_for
 
 
-@pytest.fixture
-def box(tmp_path):
-    s = Secured(tmp_path)
+@pytest.fixture(scope="module")
+def box(tmp_path_factory):
+    s = Secured(tmp_path_factory.mktemp("refused"))
     yield s
     s.stop()
 
@@ -34,10 +34,23 @@ def test_a_refused_session_says_so_and_names_the_user_but_not_the_password(box, 
         assert f"tcp/127.0.0.1:{box.port}" in why
         assert (f"bus user {user}, password from file {wrong}" in why) if user else ("no bus user set" in why)
         assert "not-the-password" not in why
-        box.stop()  # the router goes: now nothing answers there
-        assert wait_for(lambda: "no router answers there" in (bus.readiness() or ""), 10.0), bus.readiness()
     finally:
         bus.close()
+
+
+def test_a_router_that_is_down_is_not_called_a_refusal(tmp_path):
+    down = Secured(tmp_path)
+    bus = _bus(down, "alarm", None)
+    try:
+        assert wait_for(lambda: bus.readiness() is None, 15.0), bus.readiness()
+        bus.close()
+        down.stop()
+        bus = _bus(down, "alarm", None)  # a service started while its router is down
+        assert wait_for(lambda: "no router answers there" in (bus.readiness() or ""), 10.0), bus.readiness()
+        assert "refused" not in bus.readiness()
+    finally:
+        bus.close()
+        down.stop()
 
 
 def test_the_right_password_opens_and_is_ready(box):
