@@ -62,6 +62,12 @@ QUICK_DWELL_OVERRIDE = {"fall-getup": 30.0}
 # take minutes to absorb the sitter; its test and this bench use 15 s)
 SCENARIO_CAPTURE = {"sit-armchair-getup": {"beta_s": 15.0}}
 TRACE_HZ = 5.0
+# restarts with someone in the room: SCENARIO@S runs SCENARIO with the cameras (capture, tracker,
+# alarm) starting at S s, so capture's first background holds whoever is there then, in the
+# posture they have then (issue 24): seated (sit-armchair-getup: sits 3-43 s, then gets up and
+# goes), lying in bed (lie-bed: lies 5-85 s), lying on the floor (fall-getup: on the floor
+# 7-27 s, then up). Scored from 2 s after the start, the time capture takes to learn.
+RESTARTS = ("sit-armchair-getup@15", "lie-bed@20", "fall-getup@12")
 
 
 # ------------------------------------------------------------------ machine
@@ -273,7 +279,13 @@ def library(mode: str) -> list[str]:
     from services.sim.scenario import library as names_of_library
 
     names = names_of_library()
-    return [n for n in names if mode == "full" or n not in LONG_SCENARIOS]
+    return [n for n in names if mode == "full" or n not in LONG_SCENARIOS] + list(RESTARTS)
+
+
+def restart_of(name: str) -> tuple[str, float]:
+    """``SCENARIO@S`` -> (SCENARIO, S); a plain name starts at 0."""
+    base, sep, start = name.partition("@")
+    return base, (float(start) if sep else 0.0)
 
 
 def _summary(s: dict) -> dict:
@@ -300,17 +312,18 @@ def scenario_run(name: str, mode: str, seed: int = 0, seconds: float | None = No
 
     cv2.setNumThreads(1)
     t0 = time.perf_counter()
-    dwell = 60.0 if mode == "full" else QUICK_DWELL_OVERRIDE.get(name, QUICK_DWELL_S)
-    scene = Scene(name, seed=seed, tracker="ours", alarms=True, rules={"fall": {"dwell_s": dwell}},
-                  capture=SCENARIO_CAPTURE.get(name))
+    base, start_s = restart_of(name)
+    dwell = 60.0 if mode == "full" else QUICK_DWELL_OVERRIDE.get(base, QUICK_DWELL_S)
+    scene = Scene(base, seed=seed, tracker="ours", alarms=True, rules={"fall": {"dwell_s": dwell}},
+                  capture=SCENARIO_CAPTURE.get(base))
     sim = scene.sim
-    if seconds is None:
-        seconds = sim.scenario.duration_s if mode == "full" else QUICK_SECONDS.get(name, 20)
+    if seconds is None:  # a restart row runs to the end: the ghost shows when the one who was there goes
+        seconds = sim.scenario.duration_s if mode == "full" or start_s else QUICK_SECONDS.get(base, 20)
     tri = for_room(scene.cameras, scene.room.bounds)
     ars = {c: AspectRatioFallDetector(c, room=scene.room.id, dwell_s=dwell) for c in sim.camera_ids}
     ours_steps, tri_steps, alarms, ar_changes = [], [], [], {c: [] for c in ars}
     trace, every, last = [], 1.0 / TRACE_HZ, -1e9
-    for f in scene.frames(seconds):
+    for f in scene.frames(seconds, start_s=start_s):
         tracks = [tr.to_dict() for tr in f.tracker.tracks]
         tri_tracks = tri.step(f.t, f.masks)
         ours_steps.append((f.t, tracks, f.truth))
@@ -324,7 +337,7 @@ def scenario_run(name: str, mode: str, seed: int = 0, seconds: float | None = No
                           "truth": [[p["id"], *[round(v, 3) for v in p["torso"]], p.get("posture", "")] for p in f.truth if p.get("in_room", True)],
                           "ours": [[tr["id"], round(tr["x"], 3), round(tr["y"], 3), round(tr["z"], 3)] for tr in tracks],
                           "tri": [[tr["id"], round(tr["x"], 3), round(tr["y"], 3), round(tr["z"], 3)] for tr in tri_tracks]})
-    events = [e.to_dict() for e in sim.events() if e.t <= seconds]
+    events = [e.to_dict() for e in sim.events() if start_s <= e.t <= seconds]
     expect = sim.scenario.expect.model_dump(exclude_none=True)
     bounds = scene.room.bounds
     TRACES.mkdir(parents=True, exist_ok=True)
@@ -333,10 +346,10 @@ def scenario_run(name: str, mode: str, seed: int = 0, seconds: float | None = No
         "bounds": {"min": list(bounds.min), "max": list(bounds.max)}, "events": events,
         "alarms": _changes(alarms), "trace": trace}, separators=(",", ":")))
     return {"scenario": name, "seed": seed, "mode": mode, "seconds": round(float(seconds), 1),
-            "scenario_seconds": sim.scenario.duration_s, "dwell_s": dwell, "capture": SCENARIO_CAPTURE.get(name),
+            "scenario_seconds": sim.scenario.duration_s, "dwell_s": dwell, "capture": SCENARIO_CAPTURE.get(base), "start_s": start_s,
             "people": len(sim.people), "expect": expect, "events": events,
-            "ours": {**_summary(score(ours_steps)), "alarms": _changes(alarms)},
-            "triangulation": _summary(score(tri_steps)),
+            "ours": {**_summary(score(ours_steps, warmup_s=start_s + 2.0)), "alarms": _changes(alarms)},
+            "triangulation": _summary(score(tri_steps, warmup_s=start_s + 2.0)),
             "aspect_ratio": {c: _changes(ch) for c, ch in ar_changes.items()},
             "wall_s": round(time.perf_counter() - t0, 1), "date": now()}
 
