@@ -76,6 +76,7 @@ class AlarmEngine:
         self.last_seen: tuple[str, float] | None = None  # (room, t) where somebody was last seen
         self.inactivity_alarm: str | None = None
         self.cameras_expected_since: float | None = None  # see expect_camera_reports
+        self.deaf_until: float | None = None  # see deaf
         self.dropped_samples = 0  # samples older than their track's last one
         self._seq = 0
         self._seq_incident = 0
@@ -122,6 +123,12 @@ class AlarmEngine:
         Without this call (a replay, a test) a camera counts as silent only after it has reported once.
         """
         self.cameras_expected_since = since
+
+    def deaf(self, t: float) -> None:
+        """The service hears nothing on the bus at ``t`` (no router): a camera's silence counts only
+        from when it can hear again. A router outage is not every camera going offline; the room
+        watch (services/alarm/watching.py) reports the rooms not watched meanwhile."""
+        self.deaf_until = t if self.deaf_until is None else max(self.deaf_until, t)
 
     def tick(self, t: float) -> list[AlarmChange]:
         """Time-driven transitions: fall dwell elapsed, tracks gone silent, inactivity, cameras offline."""
@@ -431,6 +438,8 @@ class AlarmEngine:
             if cw.alarm or cw.handled:
                 continue
             heard = cw.last_report if cw.last_report is not None else self.cameras_expected_since
+            if heard is not None and self.deaf_until is not None:
+                heard = max(heard, self.deaf_until)
             if cw.not_online_since is not None and t - cw.not_online_since >= after:
                 since, reason = cw.not_online_since, f"camera {camera} {cw.state} for {t - cw.not_online_since:.0f} s"
             elif heard is not None and t - heard >= after:

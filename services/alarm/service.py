@@ -225,6 +225,8 @@ class AlarmService(Service):
                 if self._closed:
                     return
                 now = self.clock()
+                if not self.bus.connected():
+                    self.engine.deaf(now)
                 self._emit(self.engine.tick(now))
                 self._check_store(now)
                 self._emit(self.watch.tick(now))

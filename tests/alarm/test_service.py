@@ -2,10 +2,12 @@
 import json
 import signal
 import struct
+import threading
 import time
 
 import httpx
 import numpy as np
+import yaml
 
 from helpers.inproc import ServerThread, wait_until
 from helpers.procs import eldercare, stop, wait_port
@@ -13,6 +15,7 @@ from services.alarm.service import AlarmService
 from services.common import keys
 from services.common.config import load_site
 from services.common.messages import encode
+from services.common.schema import CameraState
 
 from .conftest import tracks_message
 from .streams import LYING, STANDING, Frame, Person, fall, stream
@@ -104,3 +107,37 @@ def test_a_change_made_while_the_router_is_down_is_stored_and_published_when_it_
         [ev] = wait_until(lambda: events.of("suspected"), timeout=30)
         assert ev.alarm_id == alarm.alarm_id
         wait_until(lambda: svc.store.unpublished() == [])
+
+
+def test_a_router_outage_longer_than_the_camera_timeout_raises_no_camera_offline(write_site, router, peer):
+    """The service hears no camera while it has no router: that is not every camera going offline
+    (the engine counts camera silence only from when it hears again)."""
+    path = write_site()
+    data = yaml.safe_load(path.read_text())
+    data["rules"]["camera_offline"] = {"after_s": 2.0}
+    path.write_text(yaml.safe_dump(data))
+    site = load_site(path)
+    cams = [(r.id, c.id) for r in site.rooms for c in r.cameras]
+    stop_reports = threading.Event()
+
+    def report():  # every capture of the site says "online" twice a second, as long as a router carries it
+        while not stop_reports.wait(0.5):
+            for room, cam in cams:
+                peer.publish(keys.camera_state(site.site, room, cam), CameraState(room=room, camera=cam, state="online"))
+    reporter = threading.Thread(target=report, daemon=True)
+    reporter.start()
+    svc = AlarmService(site)
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: srv.get("/readyz").status_code == 200)
+            time.sleep(1.5)
+            router.stop(signal.SIGKILL)
+            wait_until(lambda: not svc.bus.connected())
+            time.sleep(4.0)  # twice the camera timeout without a router
+            router.start()
+            wait_until(lambda: svc.bus.connected(), timeout=30)
+            time.sleep(3.0)  # the captures report again: longer than the timeout after the router is back
+            assert svc.store.query(kind="camera_offline") == [], "a camera_offline alarm was raised (and resolved) over the outage"
+    finally:
+        stop_reports.set()
+        reporter.join(2)

@@ -130,6 +130,30 @@ def test_a_camera_that_stops_reporting_counts_as_offline():
     assert all("no state report" in c.reason for c in alerts)
 
 
+def test_a_router_outage_is_not_every_camera_going_offline():
+    """While the service hears nothing on the bus (deaf: no router), camera silence is not counted;
+    it counts again from when the service hears again, and a camera still silent then is offline."""
+    engine = AlarmEngine(make_site(rules={"camera_offline": {"after_s": 60}}))
+    control = AlarmEngine(make_site(rules={"camera_offline": {"after_s": 60}}))
+    t0 = at(2026, 12, 14, 10, 0)
+    for e in (engine, control):
+        e.expect_camera_reports(t0)
+        for room, cams in (("living", ("cam1", "cam2", "cam3", "cam4")), ("bedroom", ("cam1", "cam2"))):
+            for cam in cams:
+                e.camera_state(room, cam, t0 + 1, "online")
+    for t in range(10, 200, 1):  # the router is down from 10 s to 199 s
+        engine.deaf(t0 + t)
+        assert engine.tick(t0 + t) == []
+    assert len(control.tick(t0 + 199)) == 6  # the control: every camera "offline"
+    for room, cams in (("living", ("cam1", "cam2", "cam3", "cam4")), ("bedroom", ("cam1",))):  # back: all but one report again
+        for cam in cams:
+            engine.camera_state(room, cam, t0 + 202, "online")
+    assert engine.tick(t0 + 250) == []  # within after_s of hearing again
+    late = engine.tick(t0 + 260)
+    assert [(c.room, c.camera, c.kind) for c in late] == [("bedroom", "cam2", "camera_offline")]
+    assert "no state report from camera cam2 for 61 s" in late[0].reason
+
+
 def test_without_camera_reports_expected_a_replay_raises_no_camera_alerts():
     engine = AlarmEngine(make_site(rules={"camera_offline": {"after_s": 60}}))
     assert engine.tick(0.0) == [] and engine.tick(600.0) == []
