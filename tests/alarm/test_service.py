@@ -114,7 +114,7 @@ def test_a_router_outage_longer_than_the_camera_timeout_raises_no_camera_offline
     (the engine counts camera silence only from when it hears again)."""
     path = write_site()
     data = yaml.safe_load(path.read_text())
-    data["rules"]["camera_offline"] = {"after_s": 2.0}
+    data["rules"]["camera_offline"] = {"after_s": 1.5}
     path.write_text(yaml.safe_dump(data))
     site = load_site(path)
     cams = [(r.id, c.id) for r in site.rooms for c in r.cameras]
@@ -130,13 +130,13 @@ def test_a_router_outage_longer_than_the_camera_timeout_raises_no_camera_offline
     try:
         with ServerThread(svc) as srv:
             wait_until(lambda: srv.get("/readyz").status_code == 200)
-            time.sleep(1.5)
+            time.sleep(1.0)
             router.stop(signal.SIGKILL)
             wait_until(lambda: not svc.bus.connected())
-            time.sleep(4.0)  # twice the camera timeout without a router
+            time.sleep(3.0)  # twice the camera timeout without a router
             router.start()
             wait_until(lambda: svc.bus.connected(), timeout=30)
-            time.sleep(3.0)  # the captures report again: longer than the timeout after the router is back
+            time.sleep(2.0)  # the captures report again: longer than the timeout after the router is back
             assert svc.store.query(kind="camera_offline") == [], "a camera_offline alarm was raised (and resolved) over the outage"
     finally:
         stop_reports.set()

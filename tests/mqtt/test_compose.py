@@ -29,8 +29,10 @@ def test_the_bridge_is_in_the_compose_file_only_when_enabled():
 
 def test_with_docker_secrets_the_bridge_gets_the_broker_password_and_the_api_token():
     doc = compose_of(with_mqtt(), secrets="files")
-    assert doc["services"]["mqtt"]["secrets"] == ["api_token", "mqtt_password"]
+    assert doc["services"]["mqtt"]["secrets"] == ["api_token", "mqtt_password", {"source": "bus-mqtt", "target": "bus_password"}]
     assert doc["secrets"]["mqtt_password"] == {"file": "./deploy/secrets/mqtt_password"}
+    assert doc["secrets"]["bus-mqtt"] == {"file": "./deploy/bus/main/passwords/mqtt"}  # its own bus user, as every service
+    assert doc["services"]["mqtt"]["environment"]["ELDERCARE_BUS_USER"] == "mqtt"
     assert "api_token" in doc["secrets"] and "twilio_auth_token" in doc["secrets"]
     assert problems(doc) == []
 
