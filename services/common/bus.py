@@ -156,7 +156,7 @@ class Bus:
         self.rejected_total = 0
         self.open_error: str | None = None
         self._open_since: float | None = None  # monotonic time the first try to open began
-        self._diagnosis: tuple[float, str] | None = None  # (monotonic time, why the session is not open)
+        self._diagnosis: tuple[float, str, bool] | None = None  # (monotonic time, why the session is not open, refused)
 
     # ---------------------------------------------------------------- session
     def open(self) -> "Bus":
@@ -240,11 +240,11 @@ class Bus:
         if answering:
             why = (f"a router accepts connections at {', '.join(answering)} but has not let this session in for "
                    f"{now - self._open_since:.0f} s: refused? ({buspolicy.describe_credentials(self.cfg)})")
-            if not self._diagnosis or not self._diagnosis[1].startswith("a router accepts"):
+            if not (self._diagnosis and self._diagnosis[2]):  # logged once per refusal, not at every probe
                 log.error("bus: %s", why)
         else:
             why = "no router answers there"
-        self._diagnosis = (now, why)
+        self._diagnosis = (now, why, bool(answering))
         return why
 
     def close(self) -> None:

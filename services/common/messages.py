@@ -161,11 +161,13 @@ def _checker(tp: Any) -> Callable[[Any, Any, int, MessageLimits], None]:
                     if len(inner) == 1 or i == len(inner) - 1:
                         raise
         return union
-    if tp is bool:
-        def boolean(v, rng, cap, lim):
-            if type(v) is not bool:
-                raise _Bad(f" must be true or false, got {_show(v)}")
-        return boolean
+    if tp is bool or tp is bytes:
+        what = "true or false" if tp is bool else "a binary blob"
+
+        def exact(v, rng, cap, lim):
+            if type(v) is not tp:
+                raise _Bad(f" must be {what}, got {_show(v)}")
+        return exact
     if tp is int or tp is float:
         kinds, what, default = ((int,), "an integer", INT64) if tp is int else ((int, float), "a finite number", (-1e15, 1e15))
 
@@ -183,11 +185,6 @@ def _checker(tp: Any) -> Callable[[Any, Any, int, MessageLimits], None]:
             if len(v) > lim.max_string:
                 raise _Bad(f": string of {len(v)} characters (at most {lim.max_string})")
         return string
-    if tp is bytes:
-        def blob(v, rng, cap, lim):
-            if type(v) is not bytes:
-                raise _Bad(f" must be a binary blob, got {_show(v)}")
-        return blob
     if origin is list or tp is list:
         item = _checker(args[0]) if args else None
 

@@ -255,7 +255,7 @@ def out_problem(site_file: str, out: str) -> str | None:
     return None
 
 
-def _refused(args, what: str, problems: list[str]) -> int:
+def refused(args, what: str, problems: list[str]) -> int:
     print(f"{args.site}: cannot {what}:", file=sys.stderr)
     for line in problems:
         print(f"  {line}", file=sys.stderr)
@@ -265,7 +265,7 @@ def _refused(args, what: str, problems: list[str]) -> int:
 def _bus_secrets(args) -> int:
     site = load_site_or_exit(args.site)
     if out_problem(args.site, args.out):
-        return _refused(args, "write the bus secrets", [out_problem(args.site, args.out)])
+        return refused(args, "write the bus secrets", [out_problem(args.site, args.out)])
     layout = Layout(router_dir=args.router_dir, listen=tuple(args.listen or ()), tls_listen=args.tls_listen,
                     hub_endpoint=args.hub_endpoint)
     try:
@@ -274,7 +274,7 @@ def _bus_secrets(args) -> int:
                   "// Do not edit: run the command again (after a change of the site file, or with --rotate).\n")
         files = write_bus_secrets(site, Path(args.out), boxes, layout, rotate=args.rotate, header=header)
     except (BusSecretsError, OSError) as exc:
-        return _refused(args, "write the bus secrets", getattr(exc, "problems", [str(exc)]))
+        return refused(args, "write the bus secrets", getattr(exc, "problems", [str(exc)]))
     for box in boxes:
         users = [i.user for i in buspolicy.identities(site, box)]
         print(f"{Path(args.out) / box.name}: {len(users)} bus user(s) ({', '.join(users)}), router/router.json5, router/usrpwd.txt",
@@ -288,13 +288,13 @@ def _bus_secrets(args) -> int:
 def _ca(args) -> int:
     site = load_site_or_exit(args.site)
     if out_problem(args.site, args.out):
-        return _refused(args, "make the certificates", [out_problem(args.site, args.out)])
+        return refused(args, "make the certificates", [out_problem(args.site, args.out)])
     try:
         boxes = parse_boxes(site, args.box)
         files = write_ca(Path(args.out), boxes, sans=[s for v in args.san or () for s in v.split(",") if s], new_ca=args.new_ca,
                          days=args.days)
     except (BusSecretsError, OSError) as exc:
-        return _refused(args, "make the certificates", getattr(exc, "problems", [str(exc)]))
+        return refused(args, "make the certificates", getattr(exc, "problems", [str(exc)]))
     for f in files:
         print(f"wrote {f}", file=sys.stderr)
     print(f"keep {Path(args.out) / 'ca' / 'ca-key.pem'} off the boxes (it signs new box certificates)", file=sys.stderr)

@@ -211,6 +211,11 @@ def bus_secret(user: str) -> str:
     return f"bus-{user}"
 
 
+def bus_users(doc: dict[str, Any]) -> list[str]:
+    """The bus users whose passwords a compose document mounts (the inverse of :func:`bus_secret`)."""
+    return [name.removeprefix("bus-") for name in doc.get("secrets", {}) if name.startswith("bus-")]
+
+
 def bus_router_dir(opts: Options) -> str:
     """The box's router directory under ``bus_dir`` (mounted at /etc/zenoh)."""
     return f"{opts.bus_dir}/{opts.box}/router"
