@@ -6,13 +6,24 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from helpers.procs import Router, free_port  # noqa: E402
+from helpers.secure_router import SecureRouter  # noqa: E402
+from services.common.config import load_site  # noqa: E402
+
+EXAMPLE = ROOT / "deploy" / "examples" / "site.yaml"
 
 
 @pytest.fixture
-def router():
-    """A real Zenoh router (eldercare router = the zenoh router code) on a free loopback port."""
-    r = Router(free_port())
+def bus_site():
+    """The site whose generated bus users and access control the test router runs: the example site
+    (grandma-flat); a test directory whose sites differ overrides this fixture."""
+    return load_site(EXAMPLE)
+
+
+@pytest.fixture
+def router(bus_site, tmp_path_factory):
+    """A real Zenoh router on a free loopback port, with the authentication and access control that
+    ``eldercare deploy bus-secrets`` generates for ``bus_site`` (helpers.secure_router)."""
+    r = SecureRouter(bus_site, tmp_path_factory.mktemp("bus"))
     r.start()
     yield r
-    r.stop()
+    r.close()

@@ -114,6 +114,17 @@ def credentials(cfg: BusConfig) -> tuple[str, str] | None:
     return user, password
 
 
+def own_session(cfg: BusConfig, service: str, instance: str, base_dir: Path) -> BusConfig:
+    """The bus configuration a service instance opens its session with: ``cfg`` itself, unless it
+    names ``passwords_dir`` and neither ``bus.user`` nor ``ELDERCARE_BUS_USER`` gives a user: then
+    the instance's own user (:func:`user_of`) with that user's file in the directory (relative paths
+    from ``base_dir``, the site file's directory)."""
+    if cfg.user or os.environ.get("ELDERCARE_BUS_USER", "").strip() or not cfg.passwords_dir:
+        return cfg
+    user = user_of(service, instance)
+    return cfg.model_copy(update={"user": user, "password_file": str(base_dir / cfg.passwords_dir / user)})
+
+
 def describe_credentials(cfg: BusConfig) -> str:
     """Which bus user this process gives and where its password comes from, without the password."""
     user = cfg.user or os.environ.get("ELDERCARE_BUS_USER", "").strip()

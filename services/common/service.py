@@ -30,7 +30,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
-from . import keys, secrets
+from . import buspolicy, keys, secrets
 from .bus import Bus
 from .config.site import BusConfig, Site
 from .httpguard import Guard, site_hosts
@@ -91,7 +91,8 @@ class Service:
             if problem:
                 raise fail_start(problem)
         self.supervisor = Supervisor(rel.supervision.stall_s, rel.supervision.restart_delay_s)
-        self.bus = Bus(bus_cfg or site.bus, f"{self.name}/{instance}", limits=rel.messages, supervisor=self.supervisor)
+        bus_cfg = buspolicy.own_session(bus_cfg or site.bus, self.name, instance, site._base_dir)
+        self.bus = Bus(bus_cfg, f"{self.name}/{instance}", limits=rel.messages, supervisor=self.supervisor)
         self._hosts = site_hosts(site) | ({host.lower()} if host else set())
         self.started = time.time()
         self.stopping = threading.Event()

@@ -7,7 +7,6 @@ import yaml
 from helpers.procs import free_port
 from services.common import keys
 from services.common.bus import Bus
-from services.common.config.site import BusConfig
 from services.common.schema import AlarmEvent, Tracks
 
 from .streams import Person, example_dict, stream
@@ -18,7 +17,7 @@ def write_site(tmp_path, router):
     """Write a test site (the example, on the test router, data in tmp_path, a free alarm port); returns its path."""
     def write(**fall):
         data = example_dict()
-        data["bus"] = {"mode": "client", "connect": [router.endpoint]}
+        data["bus"] = router.bus_section()
         data["storage"] = {"data_dir": str(tmp_path / "data")}
         data["services"]["alarm"] = {"host": "127.0.0.1", "port": free_port()}
         data["rules"]["fall"].update(fall)
@@ -30,11 +29,8 @@ def write_site(tmp_path, router):
 
 @pytest.fixture
 def peer(router):
-    """A test process's own bus session on the router."""
-    bus = Bus(BusConfig(mode="client", connect=[router.endpoint]), "test")
-    bus.open()
-    yield bus
-    bus.close()
+    """The test's sessions on the router: each key said as the service that owns it (helpers.key_owners)."""
+    return router.owners()
 
 
 class Events:

@@ -1,4 +1,5 @@
 """The alarm service on a real router: bad input is counted and dropped; kill -9 loses nothing."""
+import dataclasses
 import json
 import signal
 import struct
@@ -34,7 +35,7 @@ def with_header(msg, **changes) -> bytes:
     return raw[:4] + struct.pack(">I", len(head)) + head + raw[8 + hlen:]
 
 
-def test_malformed_and_unknown_version_tracks_are_counted_and_dropped_and_the_service_goes_on(write_site, peer, events, feed):
+def test_malformed_and_unknown_version_tracks_are_counted_and_dropped_and_the_service_goes_on(write_site, router, peer, events, feed):
     svc = AlarmService(load_site(write_site(dwell_s=60.0)))
     with ServerThread(svc) as srv:
         wait_until(lambda: srv.get("/readyz").status_code == 200)
@@ -43,13 +44,16 @@ def test_malformed_and_unknown_version_tracks_are_counted_and_dropped_and_the_se
         for payload in (b"not a message at all", with_header(good, v=2), with_header(good, body={"tracks": [nan]}),
                         with_header(good, body={"tracks": [good.tracks[0] | {"id": "seven"}]})):
             peer.publish(KEY, payload)
-        peer.publish(keys.tracks("grandma-flat", "attic"), good)
+        peer.publish(keys.tracks("grandma-flat", "attic"), good)  # a room the site lacks: no user may put it, the router drops it
+        peer.publish(KEY, dataclasses.replace(good, room="attic"))  # the living room's tracker says another room
         sub = lambda: srv.get("/status").json()["bus"]["subscriptions"][keys.all_tracks("grandma-flat")]  # noqa: E731
         wait_until(lambda: sum(sub()["rejected"].values()) == 4)  # the string id is a decode error now (typed fields)
         wait_until(lambda: sum(srv.get("/status").json()["inputs"]["rejected"].values()) == 1)
         rejected = sub()["rejected"]
         assert any("schema version 2 is not supported" in r for r in rejected), rejected
-        assert srv.get("/status").json()["inputs"]["rejected"] == {"tracks: unknown room": 1}
+        assert srv.get("/status").json()["inputs"]["rejected"] == {"tracks: room differs from its key": 1}
+        svc._on_tracks(keys.tracks("grandma-flat", "attic"), good)  # what a bus without access control would deliver
+        assert srv.get("/status").json()["inputs"]["rejected"]["tracks: unknown room"] == 1
         assert 'eldercare_bus_rejected_total{instance="main",service="alarm"} 4.0' in srv.get("/metrics").text
         assert sub()["handler_errors"] == 0
         # still running: a fall right after is suspected

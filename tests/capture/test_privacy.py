@@ -1,17 +1,24 @@
 """Privacy audit: everything a real ``eldercare capture`` process puts on the bus during a
 simulated scenario, read raw through a real router, checked against the rule: binary masks and
-coarse statistics only, nothing a frame could be rebuilt from."""
+coarse statistics only, nothing a frame could be rebuilt from.
+
+Twice: on the router of a deployment (bus users and access control: the audit listens as every
+user allowed to hear the camera, its room's tracker and the operator) and on an open router
+(``--no-bus-auth``), where the audit hears every key of the site, so a message the access control
+would have dropped is still caught."""
 import json
 import time
 import zlib
 
 import cv2
+import pytest
+import yaml
 import zenoh
 
 from helpers.inproc import wait_until
-from helpers.procs import eldercare, free_port, stop
+from helpers.procs import Router, eldercare, free_port, stop
 from services.common import keys
-from services.common.bus import Bus
+from services.common.bus import Bus, zenoh_config
 from services.common.config.site import BusConfig
 from services.common.messages import _HEAD, decode
 from services.common.schema import HIST_LEN, ColourModels
@@ -45,16 +52,28 @@ def smallest_jpeg_of_the_scenario() -> int:
     return min(sizes)
 
 
-def test_capture_publishes_only_binary_masks_and_coarse_statistics(router, make_site):
-    site, path = make_site("sim://walk?seed=0#cam1", router.endpoint, realtime=True)
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([router.endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
+@pytest.mark.parametrize("secured", [True, False], ids=["access-control", "open-router"])
+def test_capture_publishes_only_binary_masks_and_coarse_statistics(router, make_site, tmp_path, secured):
+    site, path = make_site("sim://walk?seed=0#cam1", realtime=True)
     seen: list[tuple[str, bytes]] = []
-    session = zenoh.open(conf)
-    sub = session.declare_subscriber(keys.everything("test"), lambda s: seen.append((str(s.key_expr), s.payload.to_bytes())))
-    tracker = Bus(BusConfig(mode="client", connect=[router.endpoint]), "fake-tracker").open()
+    record = lambda s: seen.append((str(s.key_expr), s.payload.to_bytes()))  # noqa: E731
+    open_router = None
+    if secured:
+        heard = {"tracker.living": (keys.all_masks("test", "living"), keys.all_camera_states("test", "living")),
+                 "operator": (keys.all_status("test"),)}
+        sessions = [zenoh.open(zenoh_config(router.bus_config(user))) for user in heard]
+        subs = [z.declare_subscriber(k, record) for z, user in zip(sessions, heard) for k in heard[user]]
+        tracker = Bus(router.bus_config("tracker.living"), "fake-tracker").open()
+    else:
+        router.stop()
+        open_router = Router(router.port)
+        open_router.start()
+        data = yaml.safe_load(path.read_text())
+        data["bus"] = {"mode": "client", "connect": [router.endpoint]}
+        path.write_text(yaml.safe_dump(data))
+        sessions = [zenoh.open(zenoh_config(BusConfig(mode="client", connect=[router.endpoint])))]
+        subs = [sessions[0].declare_subscriber(keys.everything("test"), record)]
+        tracker = Bus(BusConfig(mode="client", connect=[router.endpoint]), "fake-tracker").open()
     port = free_port()
     proc = eldercare("capture", "--site", str(path), "--room", "living", "--camera", "cam1", "--port", str(port))
     try:
@@ -68,9 +87,13 @@ def test_capture_publishes_only_binary_masks_and_coarse_statistics(router, make_
         wait_until(lambda: any(k.endswith("/status/capture/living.cam1") for k, _ in seen), timeout=10)
     finally:
         stop(proc)
-        sub.undeclare()
-        session.close()
+        for sub in subs:
+            sub.undeclare()
+        for z in sessions:
+            z.close()
         tracker.close()
+        if open_router is not None:
+            open_router.stop()
     out = proc.stdout.read()
     assert "Traceback" not in out, out
 

@@ -13,15 +13,14 @@ from helpers.rtsp_camera import RtspCamera
 from services.capture.service import CaptureService
 from services.common import keys
 from services.common.bus import Bus
-from services.common.config.site import BusConfig
 from services.common.schema import CameraState, Masks
 
 
 class Listener:
-    """A separate bus session that records the masks and camera states of one camera."""
+    """A separate bus session that records the masks and camera states of one camera (as the room's tracker)."""
 
-    def __init__(self, endpoint: str):
-        self.bus = Bus(BusConfig(mode="client", connect=[endpoint]), "listener").open()
+    def __init__(self, router):
+        self.bus = Bus(router.bus_config("tracker.living"), "listener").open()
         self.masks: list[tuple[float, Masks]] = []
         self.states: list[CameraState] = []
         self.lock = threading.Lock()
@@ -48,9 +47,9 @@ def walking_frames():
 @pytest.mark.parametrize("camera", [MjpegServer, RtspCamera], ids=["mjpeg", "rtsp"])
 def test_masks_stop_when_the_camera_dies_and_flow_again_within_5_s_of_its_return(router, make_site, camera):
     cam = camera(walking_frames(), fps=15).start()
-    site, _ = make_site(cam.url, router.endpoint)
+    site, _ = make_site(cam.url)
     svc = CaptureService(site, "living", "cam1", port=free_port())
-    listener = Listener(router.endpoint)
+    listener = Listener(router)
     try:
         with ServerThread(svc) as srv:
             wait_until(lambda: listener.masks_since(0) > 10, timeout=20)
@@ -96,7 +95,7 @@ def test_masks_stop_when_the_camera_dies_and_flow_again_within_5_s_of_its_return
 def test_bad_sources_are_reported_by_name_and_the_service_keeps_retrying(router, make_site, source, problem):
     silent = MjpegServer(lambda i: None, mode="silent" if source == "SILENT" else "html").start()
     uri = silent.url if source in ("SILENT", "HTML") else source
-    site, _ = make_site(uri, router.endpoint)
+    site, _ = make_site(uri)
     svc = CaptureService(site, "living", "cam1", port=free_port())
     try:
         with ServerThread(svc) as srv:
@@ -111,9 +110,9 @@ def test_bad_sources_are_reported_by_name_and_the_service_keeps_retrying(router,
 
 def test_corrupt_frames_are_counted_and_skipped_while_good_ones_flow(router, make_site):
     cam = MjpegServer(walking_frames(), fps=20, mode="corrupt", corrupt_every=4).start()
-    site, _ = make_site(cam.url, router.endpoint)
+    site, _ = make_site(cam.url)
     svc = CaptureService(site, "living", "cam1", port=free_port())
-    listener = Listener(router.endpoint)
+    listener = Listener(router)
     try:
         with ServerThread(svc) as srv:
             wait_until(lambda: listener.masks_since(0) > 10 and svc.feed.corrupt >= 3, timeout=15)
@@ -127,7 +126,7 @@ def test_corrupt_frames_are_counted_and_skipped_while_good_ones_flow(router, mak
 
 def test_a_camera_that_stops_sending_is_detected_as_stalled_and_reopened(router, make_site):
     cam = MjpegServer(walking_frames(), fps=15).start()
-    site, _ = make_site(cam.url, router.endpoint)
+    site, _ = make_site(cam.url)
     svc = CaptureService(site, "living", "cam1", port=free_port())
     try:
         with ServerThread(svc) as srv:
@@ -144,7 +143,7 @@ def test_a_camera_that_stops_sending_is_detected_as_stalled_and_reopened(router,
 
 def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):
     cam = MjpegServer(walking_frames(), fps=20).start()
-    site, _ = make_site(cam.url, router.endpoint)
+    site, _ = make_site(cam.url)
     svc = CaptureService(site, "living", "cam1", port=free_port())
     try:
         with ServerThread(svc):

@@ -11,15 +11,16 @@ from services.common.config.site import BusConfig
 from services.common.messages import ServiceStatus
 
 
-def peer(role, endpoint, seconds):
-    return subprocess.Popen([sys.executable, str(ROOT / "tests" / "helpers" / "bus_peer.py"), role, endpoint, str(seconds)],
+def peer(role, router, seconds):
+    return subprocess.Popen([sys.executable, str(ROOT / "tests" / "helpers" / "bus_peer.py"), role, router.endpoint, str(seconds),
+                             str(router.passwords)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def test_two_processes_exchange_typed_messages_across_a_router_restart(router):
-    sub = peer("sub", router.endpoint, 14)
+    sub = peer("sub", router, 14)
     assert sub.stdout.readline().strip() == "ready"
-    pub = peer("pub", router.endpoint, 11)
+    pub = peer("pub", router, 11)
     time.sleep(3.0)
     router.restart(down_s=1.5)
     out, _ = sub.communicate(timeout=40)

@@ -20,7 +20,7 @@ class Probe(Service):
 
 def test_four_endpoints_and_readyz_follows_the_bus(router):
     site = load_site(EXAMPLE)
-    svc = Probe(site, "one", "127.0.0.1", free_port(), BusConfig(mode="client", connect=[router.endpoint]))
+    svc = Probe(site, "one", "127.0.0.1", free_port(), router.bus_config("operator"))  # a tool's user: readiness follows its session
     with ServerThread(svc) as srv:
         assert srv.get("/livez").json() == {"alive": True}
         wait_until(lambda: srv.get("/readyz").status_code == 200)

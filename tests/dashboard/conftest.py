@@ -17,7 +17,7 @@ def site(tmp_path, router, monkeypatch):
     monkeypatch.setenv("ELDERCARE_API_TOKEN", TOKEN)
     monkeypatch.setenv("ELDERCARE_SECRETS_DIR", str(tmp_path / "no-secrets"))
     data = example_dict()
-    data["bus"] = {"mode": "client", "connect": [router.endpoint]}
+    data["bus"] = router.bus_section()
     data["storage"] = {"data_dir": str(tmp_path / "data")}
     data["services"]["alarm"] = {"host": "127.0.0.1", "port": free_port()}
     data["rules"]["fall"]["dwell_s"] = 3.0

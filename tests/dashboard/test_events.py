@@ -58,7 +58,7 @@ def test_other_services_status_liveliness_and_camera_states_show_in_the_health(s
                                                                        reasons=["bus: no masks from cam3"], seq=1, src="tracker/living"))
     peer.publish(keys.camera_state(SITE, "living", "cam2"), CameraState(room="living", camera="cam2", state="offline",
                                                                         reason="no frames for 6 s", reconnects=2, seq=1))
-    token = peer.session.liveliness().declare_token(keys.alive(SITE, "notify", "main"))
+    token = peer.bus("notify").session.liveliness().declare_token(keys.alive(SITE, "notify", "main"))  # notify's own token
 
     def health():
         h = server.get("/dashboard/state").json()["health"]
@@ -82,11 +82,15 @@ def test_other_services_status_liveliness_and_camera_states_show_in_the_health(s
 def test_garbage_on_the_dashboards_keys_is_counted_and_the_dashboard_goes_on(server, peer):
     for key in (keys.status(SITE, "tracker", "living"), keys.alarm(SITE, "living", "fall-x")):
         peer.publish(key, b"not a message at all")
-    peer.publish(keys.camera_state(SITE, "attic", "cam1"), CameraState(room="attic", camera="cam1", state="online", seq=1))
+    attic = CameraState(room="attic", camera="cam1", state="online", seq=1)
+    peer.publish(keys.camera_state(SITE, "attic", "cam1"), attic)  # a camera the site lacks: no user may put it, the router drops it
     subs = lambda: server.get("/status").json()["bus"]["subscriptions"]  # noqa: E731
+    skipped = lambda: server.get("/status").json()["dashboard"]["skipped"]  # noqa: E731
     wait_until(lambda: sum(subs()[keys.all_status(SITE)]["rejected"].values()) == 1
                and sum(subs()[keys.all_alarms(SITE)]["rejected"].values()) == 1)
-    wait_until(lambda: server.get("/status").json()["dashboard"]["skipped"].get("camera-state: unknown camera") == 1)
+    assert "camera-state: unknown camera" not in skipped()
+    server.service.dashboard.on_camera_state(keys.camera_state(SITE, "attic", "cam1"), attic)  # what an open bus would deliver
+    assert skipped()["camera-state: unknown camera"] == 1
     feeder = Feeder(peer, [walker(8)], until=1.5)
     try:
         wait_until(lambda: [p["id"] for p in server.get("/dashboard/state").json()["rooms"]["living"]["people"]] == [8])

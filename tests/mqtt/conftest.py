@@ -1,8 +1,9 @@
 import pytest
 import yaml
 
-from alarm.streams import example_dict
+from alarm.streams import EXAMPLE, example_dict
 from helpers.procs import free_port
+from services.common.config import site_from_dict
 
 from .broker import MISSING, PASSWORD, USER, Listener, Mosquitto
 
@@ -36,10 +37,18 @@ def secrets_env(monkeypatch, tmp_path):
     return monkeypatch
 
 
-def site_data(router_endpoint: str, broker_port: int, tmp_path, **mqtt) -> dict:
-    """The example site on the test router and broker, with free HTTP ports and data in tmp_path."""
+@pytest.fixture
+def bus_site():
+    """The example site with its MQTT bridge on: the test router then has the bridge's bus user."""
     data = example_dict()
-    data["bus"] = {"mode": "client", "connect": [router_endpoint]}
+    data["mqtt"] = {"enabled": True}
+    return site_from_dict(data, "the example site with MQTT", EXAMPLE.parent)
+
+
+def site_data(bus: dict, broker_port: int, tmp_path, **mqtt) -> dict:
+    """The example site on the test router (its ``bus`` section) and broker, with free HTTP ports and data in tmp_path."""
+    data = example_dict()
+    data["bus"] = bus
     data["storage"] = {"data_dir": str(tmp_path / "data")}
     alarm_port = free_port()
     data["services"] = {"alarm": {"host": "127.0.0.1", "port": alarm_port}, "mqtt": {"host": "127.0.0.1", "port": free_port()}}
@@ -52,6 +61,6 @@ def site_data(router_endpoint: str, broker_port: int, tmp_path, **mqtt) -> dict:
 def write_site(tmp_path, router, mosquitto):
     def write(**mqtt):
         path = tmp_path / "site.yaml"
-        path.write_text(yaml.safe_dump(site_data(router.endpoint, mosquitto.port, tmp_path, **mqtt)))
+        path.write_text(yaml.safe_dump(site_data(router.bus_section(), mosquitto.port, tmp_path, **mqtt)))
         return path
     return write

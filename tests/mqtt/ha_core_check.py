@@ -74,16 +74,21 @@ asyncio.run(main())
 def main(ha_python: str) -> int:
     import yaml
 
-    from helpers.procs import Router, eldercare, free_port, stop
+    from alarm.streams import EXAMPLE, example_dict
+    from helpers.procs import eldercare, free_port, stop
+    from helpers.secure_router import SecureRouter
     from mqtt.broker import PASSWORD, Mosquitto
     from mqtt.conftest import API_TOKEN, site_data
+    from services.common.config import site_from_dict
 
     tmp = Path(tempfile.mkdtemp(prefix="ha-core-check-"))
     broker = Mosquitto(tmp / "mosquitto").start()
-    router = Router(free_port())
+    bus_site = example_dict()
+    bus_site["mqtt"] = {"enabled": True}
+    router = SecureRouter(site_from_dict(bus_site, str(EXAMPLE), EXAMPLE.parent), tmp / "bus")
     router.start()
     site = tmp / "site.yaml"
-    site.write_text(yaml.safe_dump(site_data(router.endpoint, broker.port, tmp)))
+    site.write_text(yaml.safe_dump(site_data(router.bus_section(), broker.port, tmp)))
     env = {"ELDERCARE_MQTT_PASSWORD": PASSWORD, "ELDERCARE_API_TOKEN": API_TOKEN, "ELDERCARE_SECRETS_DIR": str(tmp / "none")}
     procs = [eldercare(s, "--site", str(site), env=env, stdout=open(tmp / f"{s}.log", "w")) for s in ("alarm", "mqtt")]
     try:

@@ -13,9 +13,7 @@ from alarm.streams import LYING, Person, fall
 from helpers.inproc import ServerThread, wait_until
 from services.alarm.service import AlarmService
 from services.common import keys
-from services.common.bus import Bus
 from services.common.config import load_site
-from services.common.config.site import BusConfig
 from services.common.messages import ServiceStatus
 from services.common.schema import AlarmEvent, CameraState, Masks
 from services.mqtt.service import MqttBridge
@@ -31,8 +29,7 @@ class Peer:
     """The rest of the box on the bus: the living room's tracker and cameras reporting, as they do."""
 
     def __init__(self, router):
-        self.bus = Bus(BusConfig(mode="client", connect=[router.endpoint]), "test")
-        self.bus.open()
+        self.bus = router.owners()  # each key and token as the service that owns it
         self.bus.liveliness_token(keys.alive("grandma-flat", "tracker", "living"))
         for cam in ("cam1", "cam2", "cam3", "cam4"):
             self.bus.liveliness_token(keys.alive("grandma-flat", "capture", f"living.{cam}"))

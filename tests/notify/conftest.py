@@ -59,10 +59,12 @@ def no_secrets(monkeypatch, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def notify_router():
-    """One real Zenoh router for a whole test module (the services under test are fresh per test)."""
-    from helpers.procs import Router, free_port
-    r = Router(free_port())
+def notify_router(tmp_path_factory):
+    """One real Zenoh router for a whole test module (the services under test are fresh per test),
+    with the example site's generated bus users and access control (helpers.secure_router)."""
+    from helpers.secure_router import SecureRouter
+    from services.common.config import load_site
+    r = SecureRouter(load_site(EXAMPLE), tmp_path_factory.mktemp("bus"))
     r.start()
     yield r
-    r.stop()
+    r.close()

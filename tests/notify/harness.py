@@ -13,8 +13,6 @@ from fastapi.responses import JSONResponse
 from helpers.inproc import ServerThread, wait_until
 from helpers.procs import free_port
 from services.common import keys
-from services.common.bus import Bus
-from services.common.config.site import BusConfig
 from services.common.schema import AlarmEvent
 
 from .conftest import site_data
@@ -65,7 +63,7 @@ def secrets_env(monkeypatch, fake) -> None:
 def notify_site(tmp_path, router, fake, alarm_api, port: int, escalation: dict | None = None, **notify) -> dict:
     data = site_data(tmp_path, twilio_base_url=fake.url, public_base_url=f"http://127.0.0.1:{port}",
                      alarm_api_url=alarm_api.url, **notify)
-    data["bus"] = {"mode": "client", "connect": [router.endpoint]}
+    data["bus"] = router.bus_section()
     data["services"]["notify"] = {"host": "127.0.0.1", "port": port}
     if escalation:
         data["escalation"].update(escalation)
@@ -73,12 +71,11 @@ def notify_site(tmp_path, router, fake, alarm_api, port: int, escalation: dict |
 
 
 class Publisher:
-    """A bus client that publishes alarm events as the alarm service would."""
+    """Publishes alarm events as the alarm service would (as its bus user, ``alarm``)."""
 
     def __init__(self, router, site: str = "grandma-flat"):
         self.site = site
-        self.bus = Bus(BusConfig(mode="client", connect=[router.endpoint]), "test-alarm")
-        self.bus.open()
+        self.bus = router.owners()
 
     def publish(self, ev: AlarmEvent) -> None:
         """Publish as the alarm service would: the stand-in's REST API then has the same state."""

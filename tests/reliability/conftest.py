@@ -43,7 +43,7 @@ def service_site(tmp_path: Path, router, dwell_s: float = 3.0, notify: dict | No
         for cam in room["cameras"]:
             if cam["calibration"].get("file"):
                 cam["calibration"]["file"] = str(EXAMPLE.parent / cam["calibration"]["file"])
-    data["bus"] = {"mode": "client", "connect": [router.endpoint]}
+    data["bus"] = router.bus_section()
     data["services"] = {"alarm": {"host": "127.0.0.1", "port": free_port()}, "notify": {"host": "127.0.0.1", "port": free_port()}}
     data["rules"]["fall"]["dwell_s"] = dwell_s
     data["rules"].update(rules or {})

@@ -12,9 +12,7 @@ import pytest
 from helpers.inproc import ServerThread, wait_until
 from services.alarm.service import AlarmService
 from services.common import keys
-from services.common.bus import Bus
 from services.common.config import load_site
-from services.common.config.site import BusConfig
 from services.common.schema import CameraState, Tracks
 from services.notify.service import NotifyService
 
@@ -52,7 +50,7 @@ class House:
 
     def __init__(self, router, site):
         self.site = site
-        self.bus = Bus(BusConfig(mode="client", connect=[router.endpoint]), "test-house").open()
+        self.bus = router.owners()  # each camera's state as its capture, each room's tracks as its tracker
         self.offline: set[tuple[str, str]] = set()
         self.silent: set[str] = set()
         self.stop = threading.Event()

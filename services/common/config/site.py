@@ -139,6 +139,7 @@ class BusConfig(Model):
     multicast_scouting: bool = False
     user: str | None = Field(None, min_length=1, pattern=r"^[^:\s]+$", description="Zenoh user of this session (transport.auth.usrpwd); normally unset here (one site file serves every service) and given per service by ELDERCARE_BUS_USER (docs/DEPLOY.md, Bus security).")
     password_file: str | None = Field(None, min_length=1, description="File holding the bus user's password (default: the secret bus_password); for tools and tests, never the password itself.")
+    passwords_dir: str | None = Field(None, min_length=1, description="Directory of password files named by bus user, as eldercare deploy bus-secrets writes them (OUT/<box>/passwords; relative to the site file): a service given no user (neither bus.user nor ELDERCARE_BUS_USER) speaks as its own instance's user (capture.<room>.<camera>, tracker.<room>, alarm, notify, mqtt) with the file of that name. For every service of a box on one host from one site file (eldercare demo, a systemd install); containers get ELDERCARE_BUS_USER and their own secret instead.")
     refused_after_s: float = Field(5.0, gt=0, description="A router that accepts TCP connections but has not let this session in for this long is reported in /readyz as refusing it (a wrong bus user or password), not as unreachable.")
 
     @field_validator("connect", "listen")
