@@ -172,7 +172,10 @@ scene. A false track is a track matched to nobody; a *phantom* is one off every 
 (a false track on someone's body is a second race on them, e.g. on the legs of a lying
 person): "longest phantom" is the longest time a track spent off every body. Targets: median
 ≤ 10 cm and p95 ≤ 20 cm for 1-3 people, no identity switch when people cross, no phantom over
-2 s in an empty room."""
+2 s in an empty room. Rows named `SCENARIO@S` start the cameras S s into the scene, with someone
+already in the room (capture's first background holds them); the `*-still-drift` scenes keep
+people still while the room's light drifts by 12-14 % (periods of 40-90 s; a bright, a dim and a
+two-person room)."""
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad

@@ -54,6 +54,7 @@ QUICK_SECONDS = {
     "lights-off-on": 30, "crouch-pickup": 25, "lie-bed": 45, "lie-sofa": 45, "night-ir": 25,
     "fall-forward": 20, "fall-backward": 20, "fall-sideways": 20, "fall-behind-sofa": 20, "fall-two-people": 22,
     "fall-getup": 36, "sit-armchair-getup": 75,
+    "stand-still-drift": 60, "sit-still-drift": 65, "two-still-drift": 60,  # still people through the light's drift: all of it
 }
 LONG_SCENARIOS = ("sit-sofa-5min", "day-in-the-flat")  # full mode only
 # scenario -> dwell (s) in quick mode where 10 s does not fit the scene (fall-getup: up after 20 s on the floor)

@@ -33,6 +33,15 @@ In the dark a person's contrast with the room falls with the light: with ``dark_
 than ``noise_sigmas`` times the sensor noise, both measured when the background is learnt
 (``_dark_threshold``).
 
+Light that drifts slowly (clouds, a lamp warming up) is followed, not re-learnt: the frame's
+per-channel gain against the background is the median ratio of the two over a sparse grid of
+pixels (``light_gain``: a person covers a minority of them), and a frame whose gain is off 1 by
+more than ``follow_light`` (measured twice a second) is scaled back to the background's light (``Motion.image``) before
+anything is compared with it; capture takes its colours from the scaled frame too, so the colour
+models learnt under one light keep matching under the next. Without it a still person's
+silhouette would be compared with a background brighter or darker than the room now is. The
+paper's update blends the frame as it is (the background takes on the light that has come).
+
 Lighting: when more than ``lighting_change_fraction`` of the pixels differ from the background,
 or the mean brightness jumps by more than ``lighting_gain_change`` (lights on/off, auto
 exposure), the frame is a lighting change: the background and the previous frame are re-learnt
@@ -63,6 +72,8 @@ LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
 ARRIVAL_EDGE_RATIO = 1.0  # someone came and stood still there (or stands there) when its outline is this much more an edge of the frame than of it
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
+LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each direction
+LIGHT_EVERY_S = 0.5  # and again this often
 
 
 @dataclass
@@ -71,6 +82,7 @@ class Motion:
     lighting_change: bool = False
     updated: bool = False  # the background was blended with this frame
     settling: bool = False  # the background is still being learned: the mask is empty, not "no motion"
+    image: np.ndarray | None = None  # the frame as compared with the background (scaled to its light: follow_light)
 
 
 class MotionDetector(ABC):
@@ -115,6 +127,9 @@ class PaperBackground(MotionDetector):
         self._library: list[tuple[np.ndarray, float]] = []  # (empty-room background, mean level) before lighting changes, newest last
         self._after_change = False  # the background being learnt follows a lighting change
         self.priors_from_library = 0
+        self.light_followed = 0  # frames scaled back to the background's light (follow_light)
+        self._gain: np.ndarray | None = None
+        self._gain_until = 0.0
 
     @property
     def background(self) -> np.ndarray | None:
@@ -123,6 +138,7 @@ class PaperBackground(MotionDetector):
     @background.setter
     def background(self, value: np.ndarray | None) -> None:
         self._background, self._bg_mean = value, None  # the mean brightness is recomputed when needed
+        self._gain = None  # and the light's gain against it (follow_light)
 
     def reset(self) -> None:
         self.background = self.previous = None
@@ -252,9 +268,8 @@ class PaperBackground(MotionDetector):
             d = cv2.max(cv2.max(b, g), r)
         return cv2.threshold(d, self.threshold, 1, cv2.THRESH_BINARY)[1]
 
-    def _is_lighting_change(self, image: np.ndarray, bg_moving: np.ndarray) -> bool:
-        if cv2.countNonZero(bg_moving) > self.p.lighting_change_fraction * bg_moving.size:
-            return True
+    def _is_gain_jump(self, image: np.ndarray) -> bool:
+        """The mean brightness jumped (lights on or off, auto exposure): a lighting change."""
         if self._bg_mean is None:
             self._bg_mean = sum(cv2.mean(self.background)[:3])
         now, before = sum(cv2.mean(image)[:3]), self._bg_mean  # sums over channels
@@ -265,14 +280,12 @@ class PaperBackground(MotionDetector):
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
             return Motion(np.zeros(image.shape[:2], bool))
+        if self._is_gain_jump(image):
+            return self._lighting_change(image, t)
+        raw, image = image, self._follow_light(image, t)
         bg_moving = self._moving(image, self.background)
-        if self._is_lighting_change(image, bg_moving):
-            self.lighting_changes += 1
-            if self._samples is None:  # a learnt background, not one half-way through its bootstrap
-                self._library = [*self._library[-(LIBRARY_SIZE - 1):], self._empty_room()]
-            self._relearn(image, t)
-            self._after_change = self._samples is not None
-            return Motion(np.zeros(image.shape[:2], bool), lighting_change=True)
+        if cv2.countNonZero(bg_moving) > self.p.lighting_change_fraction * bg_moving.size:
+            return self._lighting_change(image, t)
         frame_moving = self._moving(image, self.previous)
         mask = cv2.bitwise_or(bg_moving, frame_moving)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
@@ -289,12 +302,12 @@ class PaperBackground(MotionDetector):
                 # until the background is learned, differences with it are start-up ghosts, not
                 # people: publish nothing rather than phantoms (and say so)
                 self.previous = image
-                return Motion(np.zeros(image.shape[:2], bool), settling=True)
+                return Motion(np.zeros(image.shape[:2], bool), settling=True, image=image)
         elif t - self.last_update >= self.p.beta_s:
             if tracked is not None:  # the silhouettes of tracked people stay out of the update too
                 tracked = np.asarray(tracked, dtype=bool) & mask.view(bool)
                 protect = tracked if protect is None else (np.asarray(protect, dtype=bool) | tracked)
-            self._update(image, t, mask, frame_moving, protect)
+            self._update(raw, t, mask, frame_moving, protect)  # the room as it is lit now: the background follows the light
             updated = True
         elif (self.p.ghost_s > 0 or self.p.ghost_edge_ratio > 0 or self._learned_ghosts is not None
               or self._absorbed is not None) and t >= self._next_ghost_check:
@@ -303,7 +316,28 @@ class PaperBackground(MotionDetector):
             if self._absorb_ghosts(image, t, mask, protect, tracked, settled) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
-        return Motion(mask.view(bool), updated=updated)
+        return Motion(mask.view(bool), updated=updated, image=image)
+
+    def _lighting_change(self, image: np.ndarray, t: float) -> Motion:
+        self.lighting_changes += 1
+        if self._samples is None:  # a learnt background, not one half-way through its bootstrap
+            self._library = [*self._library[-(LIBRARY_SIZE - 1):], self._empty_room()]
+        self._relearn(image, t)
+        self._after_change = self._samples is not None
+        return Motion(np.zeros(image.shape[:2], bool), lighting_change=True, image=image)
+
+    def _follow_light(self, image: np.ndarray, t: float) -> np.ndarray:
+        """``image`` scaled to the background's light when the light has drifted (``follow_light``).
+        The gain is measured again every ``LIGHT_EVERY_S`` (light drifts slowly; a jump is a
+        lighting change) and whenever the background has changed."""
+        if self.p.follow_light <= 0:
+            return image
+        if self._gain is None or t >= self._gain_until:
+            self._gain, self._gain_until = light_gain(self.background, image, LIGHT_GRID_STEP), t + LIGHT_EVERY_S
+        if float(np.max(np.abs(self._gain - 1.0))) <= self.p.follow_light:
+            return image
+        self.light_followed += 1
+        return scaled(image, 1.0 / self._gain)
 
     def _update(self, image: np.ndarray, t: float, mask: np.ndarray, frame_moving: np.ndarray, protect: np.ndarray | None) -> None:
         """Eq. 3, except where things move right now (and where the caller protects)."""
@@ -427,17 +461,29 @@ class PaperBackground(MotionDetector):
         np.copyto(target, old, where=where[:, :, None] if target.ndim == 3 else where)
 
 
-def relit(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """``old`` times the per-channel gain that best maps it onto ``new`` (median ratio of the
-    pixels exposed in both): a background seen before under light that has changed by a factor."""
-    o = old.reshape(-1, old.shape[2] if old.ndim == 3 else 1).astype(np.float32)
-    n = new.reshape(o.shape).astype(np.float32)
+def light_gain(old: np.ndarray, new: np.ndarray, step: int = 1) -> np.ndarray:
+    """The per-channel gain that best maps ``old`` onto ``new``: the median ratio of the pixels
+    exposed in both (every ``step``-th pixel in each direction); one value for a grey image."""
+    o = old[::step, ::step].reshape(-1, old.shape[2] if old.ndim == 3 else 1).astype(np.float32)
+    n = new[::step, ::step].reshape(o.shape).astype(np.float32)
     ok = (o >= 16.0) & (n < 250.0)
     gain = np.ones(o.shape[1], np.float32)
     for c in range(o.shape[1]):  # the colour channels, not pixels
         if ok[:, c].any():
             gain[c] = np.median(n[ok[:, c], c] / o[ok[:, c], c])
-    return np.clip(old.astype(np.float32) * (gain if old.ndim == 3 else gain[0]), 0, 255).astype(np.uint8)
+    return gain
+
+
+def scaled(image: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """``image`` times a per-channel gain (one value for a grey image), rounded and saturated to uint8."""
+    if image.ndim == 3:
+        return cv2.transform(image, np.diag(np.asarray(gain, np.float32)))
+    return cv2.convertScaleAbs(image, alpha=float(gain[0]))
+
+
+def relit(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``old`` under the light of ``new``: a background seen before under light that has changed by a factor."""
+    return scaled(old, light_gain(old, new))
 
 
 def _someone_there(candidates: np.ndarray, image: np.ndarray, room: np.ndarray) -> np.ndarray:

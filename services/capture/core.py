@@ -103,6 +103,8 @@ class CaptureCore:
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
         motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None,
                                    self._tracked if self.params.protect_tracked else None, self._settled)
+        if bgr is not None and motion.image is not None and motion.image.ndim == 3:
+            bgr = motion.image  # its colours under the background's light (follow_light)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling)

@@ -291,3 +291,29 @@ def test_with_the_dark_threshold_a_person_in_a_dark_room_is_seen_and_the_dark_ro
                 recall.append((m.mask & (labels > 0)).sum() / (labels > 0).sum())
         assert max(noise) < 0.001
         assert (np.mean(recall) >= 0.6) if seen else (np.mean(recall) < 0.2), (dark_level, np.mean(recall), det.threshold)
+
+
+@pytest.mark.parametrize("follow", [0.03, 0.0], ids=["followed", "control-off"])
+def test_a_still_person_stays_seen_and_the_room_still_while_the_light_drifts(follow):
+    """Light drifting +-18 % over 40 s (clouds, a lamp): with follow_light the frame is scaled back
+    to the background's light, so the still person stays whole and the room shows no motion;
+    without it (the control) the swing makes most of the frame differ from the background, which
+    is then re-learnt with the still person in it: they vanish."""
+    room = Room()
+    det = PaperBackground(CaptureParams(bootstrap_s=0.0, ghost_s=0.0, follow_light=follow))
+    still = Person(x=160, y=215)
+    person_px = room.render([still])[1] > 0
+    near = cv2.dilate(person_px.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    cover, false = [], []
+    for i in range(int(45 * FPS)):
+        gain = 1.0 + 0.18 * np.sin(2 * np.pi * max(0.0, i / FPS - 3.0) / 40.0)
+        img, _ = room.render([still] if i >= 15 else [], gain=gain)
+        m = det.apply(img, i / FPS)
+        if i >= 30:
+            cover.append((m.mask & person_px).sum() / person_px.sum())
+            false.append((m.mask & ~near).mean())
+    if follow:
+        assert det.lighting_changes == 0 and det.light_followed > 0
+        assert min(cover) > 0.9 and max(false) < 0.005, (min(cover), max(false))
+    else:  # the swing re-learns the background (more than half the frame differs), the person in it
+        assert det.lighting_changes > 0 and min(cover) < 0.1, (det.lighting_changes, min(cover))
