@@ -35,7 +35,8 @@ than ``noise_sigmas`` times the sensor noise, both measured when the background 
 
 Light that drifts slowly (clouds, a lamp warming up) is followed, not re-learnt: the frame's
 per-channel gain against the background is the median ratio of the two over a sparse grid of
-pixels (``light_gain``: a person covers a minority of them), and a frame whose gain is off 1 by
+well-exposed pixels (``light_gain``: a person covers a minority of them; in the dark, where one
+grey level is several per cent, nothing is followed), and a frame whose gain is off 1 by
 more than ``follow_light`` (measured twice a second) is scaled back to the background's light (``Motion.image``) before
 anything is compared with it; capture takes its colours from the scaled frame too, so the colour
 models learnt under one light keep matching under the next. Without it a still person's
@@ -74,6 +75,8 @@ GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judg
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each direction
 LIGHT_EVERY_S = 0.5  # and again this often
+LIGHT_MIN_LEVEL = 64  # from background pixels at least this bright (one grey level under 1.6 %)
+LIGHT_MIN_SHARE = 0.25  # and only where at least this share of them are (not in the dark)
 
 
 @dataclass
@@ -333,7 +336,11 @@ class PaperBackground(MotionDetector):
         if self.p.follow_light <= 0:
             return image
         if self._gain is None or t >= self._gain_until:
-            self._gain, self._gain_until = light_gain(self.background, image, LIGHT_GRID_STEP), t + LIGHT_EVERY_S
+            self._gain_until = t + LIGHT_EVERY_S
+            lit = self.background[::LIGHT_GRID_STEP, ::LIGHT_GRID_STEP] >= LIGHT_MIN_LEVEL
+            # in the dark one grey level is several per cent: no gain can be told from noise there
+            self._gain = (light_gain(self.background, image, LIGHT_GRID_STEP, LIGHT_MIN_LEVEL) if lit.mean() >= LIGHT_MIN_SHARE
+                          else np.ones(image.shape[2] if image.ndim == 3 else 1, np.float32))
         if float(np.max(np.abs(self._gain - 1.0))) <= self.p.follow_light:
             return image
         self.light_followed += 1
@@ -461,12 +468,13 @@ class PaperBackground(MotionDetector):
         np.copyto(target, old, where=where[:, :, None] if target.ndim == 3 else where)
 
 
-def light_gain(old: np.ndarray, new: np.ndarray, step: int = 1) -> np.ndarray:
+def light_gain(old: np.ndarray, new: np.ndarray, step: int = 1, min_level: float = 16.0) -> np.ndarray:
     """The per-channel gain that best maps ``old`` onto ``new``: the median ratio of the pixels
-    exposed in both (every ``step``-th pixel in each direction); one value for a grey image."""
+    exposed in both (at least ``min_level`` in ``old``, unsaturated in ``new``; every ``step``-th
+    pixel in each direction); one value for a grey image."""
     o = old[::step, ::step].reshape(-1, old.shape[2] if old.ndim == 3 else 1).astype(np.float32)
     n = new[::step, ::step].reshape(o.shape).astype(np.float32)
-    ok = (o >= 16.0) & (n < 250.0)
+    ok = (o >= min_level) & (n < 250.0)
     gain = np.ones(o.shape[1], np.float32)
     for c in range(o.shape[1]):  # the colour channels, not pixels
         if ok[:, c].any():
