@@ -13,7 +13,7 @@ Height: the triangulated centroid of two silhouettes is the middle of the body, 
 the point our tracker publishes (the torso centre, see docs/TRACKER.md).  With ``z_model =
 "torso"`` (default) the top of the person is measured instead, where the ray through the top of
 each blob passes over the person's x-y, and the torso is placed below it by the tracker's own
-rule (``TrackerParams.head_to_torso_m``, ``torso_fraction``), so 3D errors compare like with
+rule (``TrackerParams.body.head_to_torso_m``, ``torso_fraction``), so 3D errors compare like with
 like; ``"centroid"`` publishes the triangulated point.
 
 Input: one :class:`~services.common.schema.MaskFrame` per camera per step (None: no frame), as
@@ -90,7 +90,7 @@ class BlobTriangulator:
         self.min_hits = min_hits
         self.z_model = z_model
         p = params or TrackerParams()
-        self.head_to_torso, self.torso_fraction = p.head_to_torso_m, p.torso_fraction
+        self.head_to_torso, self.torso_fraction = p.body.head_to_torso_m, p.body.torso_fraction
         self.tracks_state: list[_TrackState] = []
         self.lost: list[dict] = []  # tracks that ended in the last step (last state)
         self._next_id = 1

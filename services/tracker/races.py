@@ -46,7 +46,7 @@ class RaceInfo:
     sat_since: float | None = None  # ... since when ...
     sat_t: float = -np.inf  # ... and when last
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
-    walked: bool = False  # walked upright for WALKED_FRAMES frames (stature samples): a person, not a ghost
+    walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
 
     @property
     def lying(self) -> bool:

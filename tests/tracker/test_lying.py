@@ -1,15 +1,15 @@
 """People lying down (on the floor after a fall, on a bed): where their point is and how many
 tracks they have.  The race's mean sits anywhere along a lying body (the middle of its hull,
 or the legs of a second race born on it); the lying probe finds the body and its torso."""
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
 from helpers.simrun import run_scenario
-from services.common.config.tracker import TrackerParams
-from services.tracker.core import LYING_PROBE_MIN_Z_M, TrackerCore, _lying_body
+from services.common.config.body import BodyParams
+from services.tracker.body import lying_body, published_z
 from services.tracker.races import RaceInfo
+
+BODY = BodyParams()
 
 
 def _lying_frames(run, postures, after_s):
@@ -64,7 +64,7 @@ def _body_cells(angle_deg: float, head_cut_m: float = 0.0, step: float = 0.05):
 @pytest.mark.parametrize("angle", [0.0, 37.0, 90.0, 200.0])
 def test_the_torso_of_a_lying_body_is_found_from_its_cells_whatever_its_direction(angle):
     xy, w = _body_cells(angle)
-    torso, box, *_ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.6)
+    torso, box, *_ = lying_body(xy, w, BODY, 0.92 * 1.6)
     assert np.linalg.norm(torso - [2.0, 1.0]) < 0.06, torso
     assert (box[:2] < xy.min(axis=0)).all() and (box[2:] > xy.max(axis=0)).all()
 
@@ -73,7 +73,7 @@ def test_a_missing_head_costs_half_of_what_is_missing_when_the_stature_is_known(
     """The face of someone on their back can match the floor's colour: the head's cells go.
     From the head end alone the torso would move the whole cut toward the feet."""
     xy, w = _body_cells(0.0, head_cut_m=0.3)
-    torso, *_ = _lying_body(xy, w, 0.05, 0.3, 0.92 * 1.68)
+    torso, *_ = lying_body(xy, w, BODY, 0.92 * 1.68)
     assert abs(torso[0] - 2.0) < 0.3 / 2 + 0.03 and abs(torso[1] - 1.0) < 0.02, torso
 
 
@@ -81,11 +81,11 @@ def test_cells_that_are_not_a_long_body_are_no_lying_person():
     g = np.arange(-0.3, 0.3001, 0.05)
     gx, gy = np.meshgrid(g, g)
     crouching = np.column_stack([gx.ravel(), gy.ravel()]) + [2.0, 1.0]  # 0.65 m square
-    assert _lying_body(crouching, np.ones(len(crouching)), 0.05, 0.3, 1.5) is None
+    assert lying_body(crouching, np.ones(len(crouching)), BODY, 1.5) is None
     g = np.arange(-0.6, 0.6001, 0.05)
     gx, gy = np.meshgrid(g, np.arange(-0.3, 0.3001, 0.05))
     wide = np.column_stack([gx.ravel(), gy.ravel()])  # 1.25 x 0.65 m: two people side by side, not a body
-    assert _lying_body(wide, np.ones(len(wide)), 0.05, 0.3, 1.5) is None
+    assert lying_body(wide, np.ones(len(wide)), BODY, 1.5) is None
 
 
 def test_where_the_person_stood_and_where_the_head_was_tell_the_head_end():
@@ -96,17 +96,17 @@ def test_where_the_person_stood_and_where_the_head_was_tell_the_head_end():
     flat = np.ones(len(xy))  # no profile to go by: every cell fills one level
     feet, head = np.array([2.0 - 1.05, 1.0]), np.array([2.0 + 0.5, 1.0])
     for hint in ({"feet_near": feet}, {"head_near": head}, {"head_near": head + [0.15, 0.1], "feet_near": head}):
-        torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
+        torso, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, **hint)
         assert np.linalg.norm(found - head) < 0.1 and abs(torso[0] - 2.0) < 0.06, (hint, torso, found)
     for hint in ({"feet_near": head}, {"head_near": feet}):
-        torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, **hint)
+        torso, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, **hint)
         assert np.linalg.norm(found - feet) < 0.1, (hint, found)
     # where they stood is no guide when it is about as far from both ends (someone who sat on a
     # bed and lay back) or far from the body (someone who tripped while walking): the profile
     # tells, and what only the profile told is not kept for the next frame
     bulk = np.where(xy[:, 0] > 1.7, 3.0, 1.0)
     for stood in ([1.75, 1.0], [2.0 + 0.5 + 1.5, 1.0]):
-        torso, _, found, *_ = _lying_body(xy, bulk, 0.05, 0.3, 0.92 * 1.6, feet_near=np.array(stood))
+        torso, _, found, *_ = lying_body(xy, bulk, BODY, 0.92 * 1.6, feet_near=np.array(stood))
         assert found is None and abs(torso[0] - 2.0) < 0.06, (stood, torso, found)
 
 
@@ -127,9 +127,9 @@ def test_the_profiles_guess_of_the_head_holds_until_it_disagrees_for_a_while():
     xy, _ = _body_cells(0.0)
     bulk = np.where(xy[:, 0] > 1.7, 3.0, 1.0)  # the profile says: head at the +x end
     feet = np.array([2.0 - 1.05, 1.0])
-    torso, _, head, guess, disagrees = _lying_body(xy, bulk, 0.05, 0.3, 1.5, guess_near=feet)
+    torso, _, head, guess, disagrees = lying_body(xy, bulk, BODY, 1.5, guess_near=feet)
     assert head is None and disagrees and np.linalg.norm(guess - feet) < 0.1 and torso[0] < 1.8, (torso, guess)
-    torso, _, _, guess, _ = _lying_body(xy, bulk, 0.05, 0.3, 1.5, guess_near=feet, flip=True)
+    torso, _, _, guess, _ = lying_body(xy, bulk, BODY, 1.5, guess_near=feet, flip=True)
     assert np.linalg.norm(guess - feet) > 1.0 and abs(torso[0] - 2.0) < 0.06, (torso, guess)
 
 
@@ -141,11 +141,11 @@ def test_where_the_upper_body_of_someone_who_lay_back_went_tells_the_head_end():
     flat = np.ones(len(xy))
     head, feet = np.array([2.5, 1.0]), np.array([0.95, 1.0])
     middle = 0.5 * (head + feet)
-    torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, upper_near=middle + [0.15, 0.05])
+    torso, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, upper_near=middle + [0.15, 0.05])
     assert np.linalg.norm(found - head) < 0.1 and abs(torso[0] - 2.0) < 0.06, (torso, found)
-    torso, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, upper_near=middle - [0.15, 0.0])
+    torso, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, upper_near=middle - [0.15, 0.0])
     assert np.linalg.norm(found - feet) < 0.1, found
-    _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, upper_near=middle + [0.05, 0.0])
+    _, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, upper_near=middle + [0.05, 0.0])
     assert found is None
 
 
@@ -158,14 +158,14 @@ def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame()
     head = np.array([2.5, 1.0])
     xy, w = _body_cells(0.0, head_cut_m=0.6)
     flat = np.ones(len(xy))
-    torso, box, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head)
+    torso, box, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, head_near=head)
     assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05 and abs(torso[1] - 1.0) < 0.02, (torso, found)
     assert box[2] > head[0]  # the body's box (what capture keeps out of its background) holds the head
-    _, _, found, *_ = _lying_body(xy, flat, 0.05, 0.3, 0.92 * 1.6, head_near=head + [0.0, 0.6])
+    _, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, head_near=head + [0.0, 0.6])
     assert found is None
-    # cells short of the head by less than LYING_HEAD_KEEP_M: the head stays too, it does not creep toward the feet
+    # cells short of the head by less than head_keep_m: the head stays too, it does not creep toward the feet
     xy, _ = _body_cells(0.0, head_cut_m=0.35)
-    torso, _, found, *_ = _lying_body(xy, np.ones(len(xy)), 0.05, 0.3, 0.92 * 1.6, head_near=head)
+    torso, _, found, *_ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, head_near=head)
     assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05, (torso, found)
 
 
@@ -178,10 +178,10 @@ def test_the_profiles_guess_of_the_head_end_is_kept_as_a_known_one_when_its_cell
     head = np.array([2.5, 1.0])
     for cut in (0.35, 0.6):
         xy, _ = _body_cells(0.0, head_cut_m=cut)
-        torso, box, found, guess, _ = _lying_body(xy, np.ones(len(xy)), 0.05, 0.3, 0.92 * 1.6, guess_near=head)
+        torso, box, found, guess, _ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, guess_near=head)
         assert found is None and np.array_equal(guess, head) and abs(torso[0] - 2.0) < 0.05, (cut, torso, guess)
         assert box[2] > head[0]
-    _, _, _, guess, _ = _lying_body(xy, np.ones(len(xy)), 0.05, 0.3, 0.92 * 1.6, guess_near=head + [0.0, 0.6])
+    _, _, _, guess, _ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, guess_near=head + [0.0, 0.6])
     assert not np.array_equal(guess, head + [0.0, 0.6]), guess
 
 
@@ -219,11 +219,10 @@ def test_the_height_of_a_lying_person_is_the_lower_of_the_two_estimates():
     while the smoothed top still lags a fall, the probe's levels over the body): the lower.  A
     race under ``lying_top_m`` whose body the probe did not find (too short: the legs healed into
     the ghost where they stood) is someone lying too, not an upright person at half their top."""
-    core = SimpleNamespace(p=TrackerParams())
-    z = lambda **kw: TrackerCore.published_z(core, RaceInfo(0, 0.0, **kw), 0.3)
+    z = lambda **kw: published_z(BODY, RaceInfo(0, 0.0, **kw), 0.3)
     body = np.array([0.5, 1.5, 2.1, 1.9])
     assert z(top=0.89, body=body, body_z=0.56) == pytest.approx(0.56)  # on a sofa: the middle of the hull
     assert z(top=0.40, body=body, body_z=0.45) == pytest.approx(0.15)  # falling: under the top
     assert z(top=0.37) == pytest.approx(0.12)  # low, no body found
-    assert z(top=0.30, body=body, body_z=0.02) == pytest.approx(LYING_PROBE_MIN_Z_M)
+    assert z(top=0.30, body=body, body_z=0.02) == pytest.approx(BODY.min_z_m)
     assert z(top=1.70) > 1.0  # upright: the standing model

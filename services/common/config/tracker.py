@@ -1,11 +1,10 @@
 """Tracker parameters (paper section III); defaults are the paper's values where it gives them."""
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field
 
 from .base import Model
+from .body import BodyParams
 
 
 class TrackerParams(Model):
@@ -34,21 +33,9 @@ class TrackerParams(Model):
     drop_worst_camera: bool = Field(True, description="Leave out the worst camera of a point seen by three or more (robust to occlusion and one bad camera).")
     weight_power: float = Field(1.0, gt=0.0, description="Race position = mean of individuals weighted by fitness**power (paper: 1).")
     confirm_s: float = Field(0.3, ge=0.0, description="A new race is published as a track once it kept good fitness this long; unconfirmed races die this fast.")
-    lying_top_m: float = Field(0.6, gt=0.0, description="A race whose top is lower than this is someone lying down.")
-    lying_merge_radius_m: float = Field(1.2, gt=0.0, description="Two lying races closer than this (x-y) merge: one body on the floor.")
+    lying_merge_radius_m: float = Field(1.2, gt=0.0, description="Two lying races (top under body.lying_top_m) closer than this (x-y) merge: one body on the floor.")
     merge_after_s: float = Field(1.0, ge=0.0, description="Races closer than merge_radius_m for this long merge (people crossing stay apart).")
     max_races: int = Field(8, ge=1, description="At most this many tracking races in a room.")
     iterations_per_frame: int = Field(1, ge=1, description="Iterations of the evolutive algorithm per set of masks.")
-    centre_probe: bool = Field(True, description="For a person standing or sitting (not walking, not lying), publish the x-y of the middle of their visual hull, probed once per frame, instead of the race's fitness-weighted mean (inside the hull the fitness saturates, so a race that lagged behind someone who stopped stays off-centre). false: the paper's mean.")
-    position_model: Literal["torso", "mean"] = Field(
-        "torso", description="Height of the published point: 'mean' is the paper's fitness-weighted mean (the middle of the visual hull); 'torso' estimates the torso centre from the top of the race (see docs/TRACKER.md).")
-    head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person (until their stature is known)...")
-    torso_depth_fraction: float = Field(0.315, gt=0.0, lt=1.0, description="... once the person has walked and their stature (the top of a walking person) is known: this fraction of it below the top (anthropometry: the torso centre is at about 69 % of the stature)...")
-    torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
-    stoop_torso_depth_m: float = Field(0.22, gt=0.0, description="'torso' model, a person bending down (the section of their hull 18 cm under its top is a back, not a head): the torso centre sits this far below the top.")
-    lying_torso_fraction: float = Field(0.3, gt=0.0, lt=0.5, description="'torso' model, a person lying down (a body at least 1 m long in the top 30 cm of its hull): the torso centre is this fraction of the body's length from its head end (the end nearer the bulk of the body)...")
-    lying_torso_depth_m: float = Field(0.25, gt=0.0, description="... and this far below the top of the hull (on the floor or on a bed), or at the middle of the body's hull in height where that is lower (a sofa's back leaves two views, whose hull's top is too high); also for a race whose top is under lying_top_m whose body the probe does not find.")
-    max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
-    top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height.")
-    lead_s: float = Field(0.1, ge=0.0, le=0.5, description="Publish the x-y position this far ahead along the race's velocity (compensates the lag of the race behind a walking person).")
+    body: BodyParams = Field(default_factory=BodyParams, description="Where the published point sits and in what posture (the body model, services/tracker/body.py).")
     seed: int | None = Field(None, description="Random seed (None: from the OS).")

@@ -1,0 +1,79 @@
+"""Body model parameters (the site's ``rooms[].tracker.body``): where the tracker publishes a
+person's point and in what posture (services/tracker/body.py; docs/TRACKER.md, "The body model").
+
+The defaults are set from anthropometry (stature, torso depth), the probe grids' resolution and
+the speeds of walking and falling; an installer changes them only for an unusual room or camera set.
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from .base import Model
+
+
+class BodyParams(Model):
+    # ------------------------------------------------------------------ the published point
+    position_model: Literal["torso", "mean"] = Field(
+        "torso", description="Height of the published point: 'mean' is the paper's fitness-weighted mean (the middle of the visual hull); 'torso' estimates the torso centre from the top of the race (see docs/TRACKER.md).")
+    centre_probe: bool = Field(True, description="For a person standing or sitting (not walking, not lying), publish the x-y of the middle of their visual hull, probed once per frame, instead of the race's fitness-weighted mean (inside the hull the fitness saturates, so a race that lagged behind someone who stopped stays off-centre); also enables the stoop and lying probes. false: the paper's mean.")
+    lead_s: float = Field(0.1, ge=0.0, le=0.5, description="Publish the x-y position this far ahead along the race's velocity (compensates the lag of the race behind a walking person).")
+    head_to_torso_m: float = Field(0.5, gt=0.0, description="'torso' model: the torso centre sits this far below the top of an upright person (until their stature is known)...")
+    torso_depth_fraction: float = Field(0.315, gt=0.0, lt=1.0, description="... once the person has walked and their stature (the top of a walking person) is known: this fraction of it below the top (anthropometry: the torso centre is at about 69 % of the stature)...")
+    torso_fraction: float = Field(0.5, gt=0.0, le=1.0, description="... and at least at this fraction of the top's height (a person lying down).")
+    stoop_torso_depth_m: float = Field(0.22, gt=0.0, description="'torso' model, a person bending down (the section of their hull stoop_depth_m under its top is a back, not a head): the torso centre sits this far below the top.")
+    lying_torso_fraction: float = Field(0.3, gt=0.0, lt=0.5, description="'torso' model, a person lying down (a long body in the top of its hull): the torso centre is this fraction of the body's length from its head end...")
+    lying_torso_depth_m: float = Field(0.25, gt=0.0, description="... and this far below the top of the hull (on the floor or on a bed), or at the middle of the body's hull in height where that is lower (a sofa's back leaves two views, whose hull's top is too high); also for a race whose top is under lying_top_m whose body the probe does not find.")
+    min_z_m: float = Field(0.04, ge=0.0, description="No published point, and no lying probe level, is lower than this.")
+
+    # ------------------------------------------------------------------ the top and the stature
+    max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
+    top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height (and of a lying body's height).")
+    top_gap_m: float = Field(0.1, ge=0.0, description="The longest unsupported stretch of the top probe's column that is bridged (the neck, which can fall under the support threshold for a step or two).")
+    probe_step_m: float = Field(0.05, gt=0.0, description="Resolution of every probe: the top's column and the centre and lying grids.")
+    saturation: float = Field(0.9, gt=0.0, le=1.0, description="A probe point is inside a person's visual hull where the motion fitness reaches this share in every camera that sees it (two at least).")
+    walking_speed: float = Field(0.3, gt=0.0, description="m/s: a race faster than this is walking (its top is the stature; the centre probe leaves it to the race mean).")
+    upright_min_top_m: float = Field(1.0, gt=0.0, description="A top over this is someone upright or sitting up (the stoop probe's and the stature's minimum).")
+    standing_fraction: float = Field(0.85, gt=0.0, le=1.0, description="A race whose top is this fraction of the stature is standing (where they stand is where their feet will be if they fall).")
+    default_stature_m: float = Field(1.6, gt=0.5, description="An adult's stature, until the person's own is known.")
+    stature_min_samples: int = Field(30, ge=1, description="The lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps).")
+    walked_frames: int = Field(8, ge=1, description="A race that walked upright this many frames is a person (capture heals no ghost under it).")
+
+    # ------------------------------------------------------------------ standing and sitting: the centre and stoop probes
+    lying_top_m: float = Field(0.6, gt=0.0, description="A race whose top is lower than this is someone lying down (the centre probe leaves it to the lying probe; two such races merge within the tracker's lying_merge_radius_m).")
+    centre_half_m: float = Field(0.4, gt=0.0, description="The centre probe's grid reaches this far round the race (x and y).")
+    centre_levels: tuple[float, ...] = Field((0.7, 0.85), min_length=1, description="... at these fractions of the person's height (chest and shoulders: a sitter's legs reach forward).")
+    centre_min_points: int = Field(6, ge=1, description="The centre is published only from at least this many points inside the hull.")
+    centre_min_area_m2: float = Field(0.025, ge=0.0, description="A region smaller than this per level (half the chest section of a slim adult) was cut by a view that sees only part of the person (furniture or someone else in front): that view is left out.")
+    stoop_depth_m: float = Field(0.18, gt=0.0, description="The section of an upright person's hull this far under its top is their head (a few hundred cm^2); of someone bending down, their back ...")
+    stoop_min_area_m2: float = Field(0.07, gt=0.0, description="... a person whose top is over upright_min_top_m with a section this large there is stooping.")
+
+    # ------------------------------------------------------------------ lying down: the lying probe
+    lying_max_top_m: float = Field(1.0, gt=0.0, description="Races whose top is under this (on the floor, a bed or a sofa) are probed for a body lying down ...")
+    falling_speed: float = Field(1.0, gt=0.0, description="... unless faster than this (m/s): falling or getting up, left to the race mean.")
+    lying_half_m: float = Field(1.3, gt=0.0, description="The lying probe's grid reaches this far round the race (x and y) ...")
+    lying_depths_m: tuple[float, ...] = Field((0.08, 0.16, 0.24, 0.32, 0.4), min_length=1, description="... at these depths under its top.")
+    lying_min_area_m2: float = Field(0.1, ge=0.0, description="A body's cells per level under this: a view is cut, leave it (or a pair of views) out.")
+    lying_min_length_m: float = Field(1.0, gt=0.0, description="A body lying down is this long at least ...")
+    lying_min_aspect: float = Field(2.5, gt=1.0, description="... and this many times as long as wide.")
+    lying_length_of_stature: float = Field(0.92, gt=0.0, le=1.0, description="The hull of a body lying down is this fraction of the person's stature long (feet, head): the torso is placed as on a body this long.")
+    body_margin_m: float = Field(0.15, ge=0.0, description="A lying body's box (where no other race is born) reaches this far beyond its cells.")
+    rival_above_m: float = Field(0.25, ge=0.0, description="A race whose top is this much higher than a lying one's is someone else beside the body ...")
+    rival_radius_m: float = Field(0.3, ge=0.0, description="... whose feet and legs take the cells this close to them.")
+    hold_s: float = Field(1.0, ge=0.0, description="A body the probe misses is held where it was found for this long (the race still, low) ...")
+    hold_rise_m: float = Field(0.1, ge=0.0, description="... unless its top has risen this much since (getting up).")
+    same_body_m: float = Field(0.25, ge=0.0, description="Two lying races whose torso points are this close have found one body: they merge at once ...")
+    same_box: float = Field(0.7, gt=0.0, le=1.0, description="... as do two whose body boxes overlap by this share of the smaller one.")
+
+    # ------------------------------------------------------------------ lying down: which end is the head
+    head_keep_m: float = Field(0.4, gt=0.0, description="The head end stays where it was when an end of the body is this close to it ...")
+    head_short_m: float = Field(0.2, ge=0.0, description="... and is kept when the cells end this much short of it (the head's end missed), not moved in.")
+    feet_margin_m: float = Field(0.5, ge=0.0, description="The feet are at the end nearer where the person stood, when nearer by this much ...")
+    topple_s: float = Field(2.5, ge=0.0, description="... if the body is found this soon after they stood (a fall; lying down on a bed takes longer) ...")
+    feet_near_m: float = Field(0.6, ge=0.0, description="... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere).")
+    sat_s: float = Field(1.0, ge=0.0, description="Someone whose top stayed between upright_min_top_m and standing_fraction of their stature this long sat up ...")
+    recline_s: float = Field(3.0, ge=0.0, description="... and a body found this soon after: they lay back, and the head is at the end their upper body went to ...")
+    upper_margin_m: float = Field(0.1, ge=0.0, description="... where it last was at least this far from the middle of the body.")
+    profile_bin_m: float = Field(0.1, gt=0.0, description="Otherwise the head is the end nearer the bulk of the body: bins of the profile along it.")
+    guess_flip_frames: int = Field(15, ge=1, description="Frames the profile must disagree with its earlier choice before it changes its mind.")

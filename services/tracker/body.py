@@ -1,0 +1,424 @@
+"""The body model: where each tracked person's published point sits and in what posture.
+
+The races of the paper's loop (core.py) follow a person's visual hull; their fitness-weighted
+mean is the middle of that hull, well under an upright person's torso, anywhere along a body
+lying down, and off-centre when the race lagged behind someone who stopped.  Once per set of
+masks, ``BodyModel.update`` probes the hull round every race with the motion fitness (inside a
+hull it saturates in every camera) and sets each race's posture:
+
+- the **top** (a vertical column through the race; the neck's gap bridged), smoothed; while the
+  person walks upright, their **stature**;
+- standing or sitting, slow: the **centre** of the hull's section at chest and shoulder height,
+  and whether they **stoop** (the section just under the top is a back, not a head);
+- low (top under ``lying_max_top_m``): a **body lying down**, from the hull's cells at several
+  depths under the top (``lying_body``): its box, torso point, head end and height, held for a
+  moment when a frame misses it;
+- where they last **stood** and **sat up** (which tell the feet and the head of a body found soon after).
+
+``BodyModel.point`` turns that into the published point.  Every parameter is in
+``BodyParams`` (the site's ``rooms[].tracker.body``); docs/TRACKER.md explains each mechanism.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..common.config.body import BodyParams
+from .fitness import FitnessModel, combine
+from .races import RaceInfo, Races
+
+
+def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float = 0.0,
+               head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None,
+               guess_near: np.ndarray | None = None, flip: bool = False, upper_near: np.ndarray | None = None) -> tuple | None:
+    """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
+    is not kept from frame to frame) of a body lying down from the cells ``xy``
+    (n, 2) of its hull (a grid of ``p.probe_step_m``), each weighted by the levels it fills (n,);
+    None when the cells are not a long body.  The torso is placed as on a body at least ``min_length`` long (the person's
+    stature, when known: the cells of one end may be hidden or taken by someone beside them).
+
+    Which end is the head: the end within ``head_keep_m`` of ``head_near`` (where it was
+    last frame: the body has not moved), or nearer it by ``feet_margin_m`` with ``head_near``
+    on the body's axis (the cells of the head's end are missed this frame: ``head_near`` is kept); else the end further from ``feet_near`` (where the
+    person last stood: a fall topples about the feet) when the other is within
+    ``feet_near_m`` of it and the two differ by ``feet_margin_m``; else the end on the side of
+    ``upper_near`` (where the upper body of someone who sat up last was, over 1 m: they lay back) when
+    it is ``upper_margin_m`` off the middle; else the end nearer the peak of the profile along the body (its
+    bulk, chest and hips, is nearer the head than the feet; a hull from two views is too coarse
+    for that, hence the other two first).  The profile's choice holds to ``guess_near`` (its
+    choice last frame) unless ``flip`` (it has disagreed for a while): a frame's profile is noisy;
+    and, as a known head end, it is kept where the cells end well short of it.
+
+    Returns (torso, box, head end or None, the profile's guess or None, whether this frame's
+    profile disagreed with ``guess_near``)."""
+    step = p.probe_step_m
+    m = (w[:, None] * xy).sum(axis=0) / w.sum()
+    d = xy - m
+    cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(axis=0) / w.sum()
+    axis = np.linalg.eigh(cov)[1][:, 1]  # eigenvalues ascending: the long axis is the last
+    across = np.array([-axis[1], axis[0]])
+    a, b = d @ axis, d @ across
+    lo, hi = np.percentile(a, [1, 99])
+    length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
+    if length < p.lying_min_length_m or length < p.lying_min_aspect * width:
+        return None
+    ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
+    sign = 0.0  # +1: the head is at the hi end
+    kept = None
+
+    def _end_of(point: np.ndarray) -> float:
+        # +1 / -1: the body's end where point is, or whose cells were missed this frame (the end nearer it, with
+        # point still on the axis); 0: neither (the body moved)
+        d = np.linalg.norm(ends - point, axis=1)
+        on_axis = abs(float((point - m) @ across)) < p.head_keep_m
+        if d.min() < p.head_keep_m or (d.max() - d.min() >= p.feet_margin_m and on_axis):
+            return 1.0 if d[1] < d[0] else -1.0
+        return 0.0
+
+    def _short_of(point: np.ndarray, sign: float) -> bool:  # the cells end head_short_m short of point, on the sign's end
+        return sign * float((point - ends[1 if sign > 0 else 0]) @ axis) > p.head_short_m
+
+    if head_near is not None:
+        sign = _end_of(head_near)
+        if sign:
+            # cells that end well short of it missed the head's end this frame: the head stays (taking such
+            # an end for the head, it crept toward the feet and stayed there: day-in-the-flat's bed, 28 cm)
+            kept = head_near if _short_of(head_near, sign) else None
+    if not sign and feet_near is not None:
+        d = np.linalg.norm(ends - feet_near, axis=1)
+        if abs(d[0] - d[1]) > p.feet_margin_m and d.min() < p.feet_near_m:
+            sign = 1.0 if d[0] < d[1] else -1.0
+    middle = 0.5 * (lo + hi)
+    if not sign and upper_near is not None:
+        off = float((upper_near - m) @ axis) - middle
+        if abs(off) >= p.upper_margin_m:
+            sign = 1.0 if off > 0 else -1.0
+    known, disagrees = bool(sign), False
+    if not sign:
+        edges = np.arange(lo, hi + p.profile_bin_m, p.profile_bin_m)
+        profile = np.convolve(np.histogram(a, edges, weights=w)[0], [1.0, 2.0, 1.0], mode="same")
+        peak = 0.5 * (edges[:-1] + edges[1:])[profile.argmax()]
+        sign = 1.0 if hi - peak < peak - lo else -1.0
+        held = 0.0 if guess_near is None else _end_of(guess_near)
+        if held:
+            disagrees = held != sign
+            sign = sign if flip else held
+            # the profile's head end is kept as a known one is (day-in-the-flat's evening bed: the cells
+            # reached her head on the pillow in one frame as she lay back, then ended 0.5 m short, 28 cm)
+            kept = guess_near if sign == held and _short_of(guess_near, sign) else None
+    if kept is not None:  # the cells of the head's end are missed, but where the head is is known: the body reaches it
+        k = float((kept - m) @ axis)
+        lo, hi = (lo, max(hi, k - step / 2)) if sign > 0 else (min(lo, k + step / 2), hi)
+        length, middle = hi - lo + step, 0.5 * (lo + hi)
+    # from the head end, and from the feet, as on a body of the person's length: the mean of the two
+    # halves the error when the cells of one end are missing (hidden, or not different from the floor)
+    torso = m + (middle + sign * (0.5 - p.lying_torso_fraction) * max(length, min_length)) * axis
+    margin = step / 2 + p.body_margin_m
+    reach = xy if kept is None else np.vstack([xy, kept])
+    end = ends[1 if sign > 0 else 0]
+    head = end if kept is None else kept
+    return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
+
+
+def published_z(p: BodyParams, r: RaceInfo, z_mean: float) -> float:
+    """Height of the published point of race ``r`` whose fitness-weighted mean is at ``z_mean`` (see ``position_model``)."""
+    if p.position_model == "mean" or r.top is None:
+        return z_mean
+    if r.lying or r.top < p.lying_top_m:  # lying down (a body too short for the probe: partly hidden, or its legs healed into a ghost)
+        # under the hull's top, or at the middle of the body's hull in height: the former is too high over a
+        # sofa (from the views its back leaves the top is a wedge over the body), the latter while the
+        # smoothed top still lags a fall (the probe's levels are over the body): the lower of the two
+        z = r.top - p.lying_torso_depth_m
+        return max(z if r.body_z is None else min(z, r.body_z), p.min_z_m)
+    if r.stooped:  # the top is the back, over the torso
+        return r.top - p.stoop_torso_depth_m
+    depth = p.head_to_torso_m if r.stature is None else p.torso_depth_fraction * r.stature
+    return max(r.top - depth, p.torso_fraction * r.top)
+
+
+def same_bodies(infos: list[RaceInfo], p: BodyParams) -> list[tuple[int, int]]:
+    """Index pairs (i < j) of lying races that found the same body: torso points within
+    ``same_body_m``, or boxes overlapping by ``same_box`` of the smaller (they may guess different head ends)."""
+    lying = [i for i, r in enumerate(infos) if r.lying and r.centre is not None]
+    if len(lying) < 2:
+        return []
+    c = np.array([infos[i].centre for i in lying])
+    dc = np.linalg.norm(c[:, None] - c[None], axis=2)
+    b = np.array([infos[i].body for i in lying])
+    lo, hi = np.maximum(b[:, None, :2], b[None, :, :2]), np.minimum(b[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=2)
+    area = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    overlap = inter / np.maximum(np.minimum(area[:, None], area[None]), 1e-9)
+    return [(lying[i], lying[j]) for i, j in zip(*np.nonzero(np.triu((dc < p.same_body_m) | (overlap >= p.same_box), 1)))]
+
+
+class BodyModel:
+    """The posture of every race's person, probed from the visual hull once per set of masks."""
+
+    def __init__(self, params: BodyParams, fitness: FitnessModel, races: Races, height: float, floor: float, view_support: float):
+        self.p = params
+        self.fitness = fitness
+        self.races = races
+        self.height = height  # the room's: the top's column reaches this high
+        self.floor = floor  # the minimum probability of eqs. 2 and 5
+        self.view_support = view_support  # a camera supports a column height when its eq. 4 value reaches this
+
+    # ------------------------------------------------------------------ the entry point
+    def update(self, t: float, dt: float, count: int) -> None:
+        """Probe and set the posture of the first ``count`` races (those this step's fitness saw)
+        at time ``t``, ``dt`` after the previous set of masks."""
+        p, races = self.p, self.races
+        tops = self._probe_tops()
+        # the probe's levels are fractions of the person's height: the smoothed top (probed through
+        # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
+        heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
+        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
+        centres, stooped = self._probe_centres(heights, speed) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
+        bodies = self._probe_lying(t, heights, speed) if p.centre_probe else {}
+        held = set()
+        for r, info in enumerate(races.info[:count]):
+            # a body missed for a moment (a view's hull left out, a hole) is still there: the race has not moved off
+            # and the person is not getting up (the top no higher than when the body was found)
+            if (r not in bodies and info.body is not None and info.body_seen is not None and t - info.body_seen[0] <= p.hold_s
+                    and speed[r] < p.falling_speed and heights[r] < min(p.lying_max_top_m, info.body_seen[2] + p.hold_rise_m)):
+                bodies[r] = (info.body_seen[1], info.body, info.head, info.guess, False, info.body_z)
+                held.add(r)
+        for r, body in bodies.items():
+            centres[r] = body[0]
+        found = ~np.isnan(centres).any(axis=1)
+        if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
+            tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
+        for r, info in enumerate(races.info[:count]):
+            a = 1.0 if info.top is None or dt <= 0 else min(1.0, dt / max(p.top_smoothing_s, 1e-6))
+            info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
+            # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
+            # moving as fast along the body; a top well under the stature learned so far is not a walk)
+            upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
+            if speed[r] >= p.walking_speed and upright:
+                info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
+                info.stature_samples += 1
+                info.walked = info.walked or info.stature_samples >= p.walked_frames
+            info.centre = None if np.isnan(centres[r]).any() else centres[r]
+            info.stooped = bool(stooped[r])
+            info.body = bodies[r][1] if r in bodies else None
+            if r not in bodies:
+                info.body_z = None
+            else:  # smoothed as the top
+                info.body_z = bodies[r][5] if info.body_z is None else (1 - a) * info.body_z + a * bodies[r][5]
+            if r in bodies and r not in held:  # kept while the body is missed for a frame
+                info.body_seen = (t, bodies[r][0], float(heights[r]))
+                info.head, guess, disagrees = bodies[r][2:5]
+                info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= p.guess_flip_frames else info.guess_against + 1
+                info.guess = guess
+            standing = info.top >= p.standing_fraction * (info.stature or p.default_stature_m)
+            if standing and speed[r] < p.walking_speed:
+                # standing (not walking, not toppling): where the feet will be if they fall
+                info.stood = (races.position[r, :2] if info.centre is None else info.centre).copy()
+                info.stood_t = t
+                info.head = info.guess = None
+            if standing:
+                info.sat, info.sat_since = None, None
+            elif info.top >= p.upright_min_top_m and r not in bodies:  # sitting up (or lying back: the upper body over 1 m)
+                info.sat_since = t if info.sat_since is None else info.sat_since
+                info.sat, info.sat_t = races.position[r, :2].copy(), t
+
+    def point(self, r: RaceInfo, position: np.ndarray, velocity: np.ndarray) -> tuple[float, float, float]:
+        """The published x, y, z of race ``r`` at ``position`` (its fitness-weighted mean) moving at ``velocity``."""
+        x, y, z = position + self.p.lead_s * np.array([velocity[0], velocity[1], 0.0])
+        if r.centre is not None:
+            x, y = float(r.centre[0]), float(r.centre[1])
+        return float(x), float(y), float(published_z(self.p, r, z))
+
+    # ------------------------------------------------------------------ probes
+    def _probe_centres(self, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R, 2) x-y centre of each upright, slow race's person (``speed``: the races' x-y speeds; nan where not probed), and (R,)
+        whether they stoop (their hull's section ``stoop_depth_m`` under the top is a back, not a head).
+
+        Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
+        nothing pulls a race to the middle of its person: one that lagged behind someone who
+        stopped stays off-centre by up to the hull's half-width.  The centre of the saturated
+        part of a horizontal grid round the race, at chest and shoulder height, is the hull's
+        middle.  Motion only (colour masks also hold arms and the floor near feet); grid points
+        nearer another race are not this race's; people lying down (long hulls) and walking
+        (frame differencing trails them) are left to the race mean.
+        """
+        races, p = self.races, self.p
+        R = len(races)
+        out, stooped = np.full((R, 2), np.nan), np.zeros(R, bool)
+        probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed))
+        if not len(probe) or self.fitness.active.sum() < 2:
+            return out, stooped
+        step = p.probe_step_m
+        g = np.arange(-p.centre_half_m, p.centre_half_m + 1e-9, step)
+        gx, gy = np.meshgrid(g, g)
+        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        G, L = len(grid), len(p.centre_levels)
+        pts = np.empty((len(probe), L, G, 3))
+        pts[..., :2] = races.position[probe, None, None, :2] + grid[None, None]
+        pts[..., 2] = (np.asarray(p.centre_levels)[None, :] * tops[probe, None])[:, :, None]
+        P = len(probe)
+        rivals = np.ones((P, R), bool)  # a grid point nearer another race belongs to that one
+        rivals[np.arange(P), probe] = False
+        ok, n, use = self._saturated(pts.reshape(P, L * G, 3), probe, rivals, L * p.centre_min_area_m2 / step ** 2)
+        xy = pts[..., :2].reshape(P, L * G, 2)
+        # the views left may not close the region (two of them look along one direction): when it
+        # reaches the grid's edge its centre is the grid's, not the person's; the race mean stays
+        edge = np.tile((np.abs(grid) > p.centre_half_m - step / 2).any(axis=1), L)
+        open_ = (use > 0) & (ok & edge[None]).any(axis=1)
+        centre = (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
+        out[probe] = np.where(((n >= p.centre_min_points) & ~open_)[:, None], centre, np.nan)
+        tall = np.flatnonzero(tops[probe] >= p.upright_min_top_m)
+        if len(tall):  # the section just under the top: a head, or the back of someone bending down
+            slab = pts[tall, 0].copy()
+            slab[..., 2] = (tops[probe[tall]] - p.stoop_depth_m)[:, None]
+            _, n, _ = self._saturated(slab, probe[tall], rivals[tall], 0)  # every view: a head cut by one is no back
+            stooped[probe[tall]] = n * step ** 2 >= p.stoop_min_area_m2
+        return out, stooped
+
+    def _saturated(self, pts: np.ndarray, probe: np.ndarray, rivals: np.ndarray, min_points: float,
+                   rival_radius: float | None = None, two_hidden: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Which probe points ``pts`` (P, N, 3) of the races ``probe`` (P,) lie inside their person's
+        visual hull: the motion fitness saturates in every camera that sees the point (two at least).
+
+        A point nearer one of the race's ``rivals`` (P, R) than to the race (or, with
+        ``rival_radius``, within that distance of a rival) is not its person's.
+        Furniture (or someone else) hiding part of the person in one view cuts the region to the
+        side that view still sees: when it holds fewer than ``min_points``, the view whose
+        omission leaves the largest region is left out (with four cameras or more, as the races
+        leave out their worst); with ``two_hidden``, when that is still too small, the pair of
+        views whose omission leaves the largest region (a body on the floor behind a sofa is
+        hidden from the two cameras on the sofa's side).  Returns ok (P, N), its count (P,) and
+        the views left out (P,): 0 none, c + 1 camera c, over C a pair.
+        """
+        P, N = pts.shape[:2]
+        s = self.fitness.evaluate(pts.reshape(-1, 3))
+        # saturated in every camera that sees the point (row 0) and with each camera left out (rows 1..C)
+        mov = np.where(s.seen, s.p_mov, 0.0)
+        total, views = mov.sum(axis=0), s.seen.sum(axis=0)
+        totals = np.concatenate([total[None], total[None] - mov])  # (1 + C, N)
+        counts = np.concatenate([views[None], views[None] - s.seen])
+        C = len(mov)
+        pairs = np.array([(a, b) for a in range(C) for b in range(a + 1, C)] if two_hidden and C >= 4 else np.zeros((0, 2)), int)
+        if len(pairs):  # ... and with each pair left out (rows 1 + C ...)
+            totals = np.concatenate([totals, total[None] - mov[pairs[:, 0]] - mov[pairs[:, 1]]])
+            counts = np.concatenate([counts, views[None] - s.seen[pairs[:, 0]] - s.seen[pairs[:, 1]]])
+        ok = ((totals >= self.p.saturation * counts) & (counts >= 2)).reshape(-1, P, N)
+        if rivals.any():
+            pos = self.races.position[:, :2]
+            d = ((pts[:, :, None, :2] - pos[None, None]) ** 2).sum(axis=-1)  # (P, N, R)
+            nearest = np.where(rivals[:, None, :], d, np.inf).min(axis=2)
+            if rival_radius is None:
+                ok &= (((pts[..., :2] - pos[probe, None]) ** 2).sum(axis=-1) <= nearest)[None]
+            else:
+                ok &= (nearest > rival_radius ** 2)[None]
+        n = ok.sum(axis=2)  # (1 + C, P)
+        use = np.zeros(P, int)
+        if self.fitness.drop_worst and self.fitness.active.sum() >= 4:
+            one = 1 + n[1:1 + C].argmax(axis=0)
+            use = np.where(n[0] < min_points, one, 0)
+            if len(pairs) and self.fitness.active.sum() >= 4:
+                two = 1 + C + n[1 + C:].argmax(axis=0)
+                use = np.where((use > 0) & (n[one, np.arange(P)] < min_points), two, use)
+        return ok[use, np.arange(P)], n[use, np.arange(P)], use
+
+    def _probe_lying(self, t: float, tops: np.ndarray, speed: np.ndarray) -> dict[int, tuple]:
+        """{race index: what ``lying_body`` found (torso x-y, body box x0, y0, x1, y1, head end,
+        the profile's guess, whether the profile disagreed) and the mean height of the probe points
+        inside the body's hull} for each low race whose person lies down.
+
+        The hull of someone lying (on the floor, a bed, a sofa) is a long body in the top
+        30 cm of its height; the race's mean sits anywhere along it (the middle of the hull, or
+        the legs of a second race).  A grid of ``lying_half_m`` round the race at ``lying_depths_m`` under its top
+        gives the body's cells; its long axis is the principal axis of those cells, weighted by
+        the levels each fills.  Upright and sitting people (a short hull in their top 30 cm) are left to the centre probe.
+        """
+        races, p = self.races, self.p
+        # not only slow ones: a race drifts along a lying body; but not while falling (the hull is not yet a body)
+        probe = np.flatnonzero((tops < p.lying_max_top_m) & (speed < p.falling_speed))
+        if not len(probe) or self.fitness.active.sum() < 2:
+            return {}
+        step = p.probe_step_m
+        g = np.arange(-p.lying_half_m, p.lying_half_m + 1e-9, step)
+        gx, gy = np.meshgrid(g, g)
+        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        edge = (np.abs(grid) > p.lying_half_m - step / 2).any(axis=1)
+        depths = np.asarray(p.lying_depths_m)
+        G, L = len(grid), len(depths)
+        # someone upright or crouching beside the body is not part of it (a second race on the body has its top)
+        rivals = tops[None, :] >= tops[probe, None] + p.rival_above_m  # (P, R)
+        centre = races.position[probe, :2].copy()
+        out: dict[int, tuple] = {}
+        todo = np.arange(len(probe))
+        for _ in range(2):  # a body reaching the grid's edge: once more, round its cells
+            P = len(todo)
+            pts = np.empty((P, L, G, 3))
+            pts[..., :2] = centre[todo, None, None] + grid[None, None]
+            pts[..., 2] = np.maximum(tops[probe[todo], None] - depths[None], p.min_z_m)[:, :, None]
+            ok, _, _ = self._saturated(pts.reshape(P, L * G, 3), probe[todo], rivals[todo], L * p.lying_min_area_m2 / step ** 2,
+                                       p.rival_radius_m, two_hidden=True)
+            vol = ok.reshape(P, L, G).sum(axis=1)  # (P, G) levels filled per cell
+            # the middle of the body's hull in height: its top from the views left over a sofa's
+            # back is too high (a wedge over the body), but its lower levels are cut as much
+            z_mid = (pts[..., 2].reshape(P, L * G) * ok).sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
+            again = []
+            for k, j in enumerate(todo):
+                cells = vol[k] > 0
+                if cells.sum() < p.lying_min_length_m * 2 * p.centre_min_area_m2 / step ** 2:
+                    continue
+                w, xy = vol[k, cells].astype(float), centre[j] + grid[cells]
+                if (cells & edge).any():
+                    centre[j] = (w[:, None] * xy).sum(axis=0) / w.sum()
+                    again.append(j)
+                    continue
+                info = races.info[probe[j]]  # a stature from a few frames may be that of a partial hull
+                stature = info.stature if info.stature_samples >= p.stature_min_samples else p.default_stature_m
+                # where they stood tells the feet after a fall (down within seconds), not after lying down on a bed
+                stood = info.stood if info.stood is not None and t - info.stood_t <= p.topple_s else None
+                # someone who sat up and lay back (on a sofa or a bed) has their head where their upper body went
+                sat = (info.sat if stood is None and info.sat is not None and info.sat_t - info.sat_since >= p.sat_s
+                       and t - info.sat_t <= p.recline_s else None)
+                body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
+                                  info.guess, info.guess_against >= p.guess_flip_frames, sat)
+                if body is not None:
+                    out[int(probe[j])] = (*body, float(z_mid[k]))
+            todo = np.asarray(again, int)
+            if not len(todo):
+                break
+        return out
+
+    def _probe_tops(self, xy: np.ndarray | None = None) -> np.ndarray:
+        """Height of the top of each race's person, probed along a vertical column at its x-y.
+
+        The column is evaluated with the race's own fitness (motion + its colour) and with motion
+        alone; the top is where support ends, going up from the race's mean height.  The paper's race position
+        (the middle of the visual hull) sits well below the torso of an upright person, and the
+        top tells upright from lying.
+        """
+        races, p = self.races, self.p
+        R = len(races)
+        step = p.probe_step_m
+        z = np.arange(0.0, self.height + 1e-9, step)
+        K = len(z)
+        pts = np.empty((R, K, 3))
+        pts[:, :, :2] = (races.position[:, :2] if xy is None else xy)[:, None, :]
+        pts[:, :, 2] = z[None]
+        s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(races.ids, K))
+        # motion covers the whole moving body (head included), colour only the clothes: the
+        # top is where both end (colour alone for a still person)
+        per_cam = np.maximum(self.fitness.race_support(s, slice(None)), np.where(s.seen, s.p_mov, 0.0))  # (C, R*K)
+        fit = combine(per_cam, s.seen, self.fitness.drop_worst).reshape(R, K)
+        views = (per_cam >= self.view_support).sum(axis=0).reshape(R, K)
+        best = fit.max(axis=1, keepdims=True)
+        ok = (fit >= self.floor + 0.5 * (best - self.floor)) & (views >= min(2, int(self.fitness.active.sum())))
+        ok &= z[None] <= p.max_height_m
+        # the neck is narrow: it can fall under the threshold for a step or two (with three
+        # cameras, one lost, nearly always), and the top would end at the shoulders; so a run of
+        # unsupported heights up to top_gap_m long between supported ones counts as supported
+        gap, bridged = int(round(p.top_gap_m / step)), ok.copy()
+        for a in range(1, gap + 1):  # a steps down to support, b steps up to it: a run of a + b - 1
+            for b in range(1, gap + 2 - a):
+                bridged[:, a:K - b] |= ok[:, :K - a - b] & ok[:, a + b:]
+        ok = bridged
+        start = np.clip(np.rint(races.position[:, 2] / step).astype(int), 0, K - 1)
+        above = np.arange(K)[None] >= start[:, None]
+        end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
+        return np.maximum(end - 1, start) * step + step / 2
