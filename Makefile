@@ -45,9 +45,12 @@ endif
 compose-demo-down:
 	cd $(DEMO_DIR) && $(COMPOSE) down -v
 
-## make test: every test (unit, process-level, browser); installs what it needs first
+## make test: every test (unit, process-level, browser, Docker); installs what it needs first. On every core
+## (pytest-xdist): a file's tests in one worker, tests/docker in one (tests/conftest.py); then, alone on the machine,
+## the whole-system drills (marker `system`: each runs `eldercare demo` in real time). Plain pytest runs all serially.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	@$(PY) -m pytest -q -n auto --dist loadgroup -m "not system"; a=$$?; \
+	$(PY) -m pytest -q -m system; b=$$?; [ $$a -eq 0 ] && [ $$b -eq 0 ]
 
 ## make fuzz: the bus fuzz tests at length (decode and every subscribed handler, 20000 payloads per property; about 20 min),
 ## then the alarm engine's identity properties (2000 random examples each)

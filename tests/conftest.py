@@ -12,6 +12,16 @@ from services.common.config import load_site  # noqa: E402
 EXAMPLE = ROOT / "deploy" / "examples" / "site.yaml"
 
 
+def pytest_collection_modifyitems(config, items):
+    """``make test`` runs the suite on every core (pytest-xdist, ``--dist loadgroup``): the tests of
+    one file go to one worker, in file order (its module fixtures, routers, services, brokers, start
+    once); all of tests/docker goes to one worker (one image build; its stacks publish host ports)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            rel = Path(str(item.fspath)).resolve().relative_to(ROOT / "tests")
+            item.add_marker(pytest.mark.xdist_group("docker" if rel.parts[0] == "docker" else rel.as_posix()))
+
+
 @pytest.fixture
 def bus_site():
     """The site whose generated bus users and access control the test router runs: the example site

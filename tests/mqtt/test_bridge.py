@@ -223,7 +223,8 @@ def test_entities_of_rooms_no_longer_in_the_site_are_taken_back_and_nothing_else
     bridge = MqttBridge(load_site(write_site()))
     with ServerThread(bridge):
         wait_until(lambda: ha.get(stale) == "", timeout=10)
-        wait_until(lambda: len(discovered(ha)) >= len(bridge.discovery))
+        # its own configs arrive and stay (a count of discovered(ha) also holds the other flat's)
+        wait_until(lambda: all(ha.get(t) for t, _ in bridge.discovery), timeout=10)
         assert bridge.removed == [stale]
         assert json.loads(ha.get(other))["unique_id"] == "x"
         assert all(ha.get(t) for t, _ in bridge.discovery)  # its own configs are left alone

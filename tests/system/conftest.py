@@ -4,7 +4,7 @@ from .demorun import DemoRun
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "system: process-level tests of the whole system (each runs `eldercare demo`, 40-70 s)")
+    config.addinivalue_line("markers", "system: process-level tests of the whole system (each runs `eldercare demo` in real time, 40-70 s; make test runs them alone, after the rest)")
 
 
 @pytest.fixture
