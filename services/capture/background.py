@@ -502,15 +502,9 @@ def _someone_there(candidates: np.ndarray, image: np.ndarray, room: np.ndarray) 
 
 
 def _outline_wins(blobs: np.ndarray, image: np.ndarray, other: np.ndarray, ratio: float, beside: np.ndarray | None = None) -> np.ndarray:
-    """(H, W) bool: the blobs of ``blobs`` (uint8 0/1) whose outline is more an edge of ``image``
-    than of ``other`` (summed over the outline, at least ``GHOST_MIN_OUTLINE_PX`` long; not where
-    a blob touches the image border or ``beside``), and ``ratio`` times more where the two disagree.
-
-    Where both have an edge, the outline tells nothing: that is the room's own edge, a piece of
-    furniture that hid part of the person (the arm of an armchair in front of someone seated,
-    whose ghost's outline follows it), and counted on both sides it pulled a ghost's ratio
-    under 2 (1.5-1.7 for the ghost of someone who sat through a restart; 4-8 where they disagree).
-    With ``ratio`` <= 1 the two tests are one."""
+    """(H, W) bool: the blobs of ``blobs`` (uint8 0/1) whose outline is ``ratio`` times more an
+    edge of ``image`` than of ``other`` (summed over the outline, at least
+    ``GHOST_MIN_OUTLINE_PX`` long; not where a blob touches the image border or ``beside``)."""
     n, labels = cv2.connectedComponents(blobs, connectivity=8)
     if n <= 1:
         return np.zeros(blobs.shape, bool)
@@ -519,11 +513,9 @@ def _outline_wins(blobs: np.ndarray, image: np.ndarray, other: np.ndarray, ratio
         outline &= ~cv2.dilate(beside, _KERNEL, iterations=2).view(bool)
     lab = labels[outline]
     counts = np.bincount(lab, minlength=n)
-    a, b = _edges(image)[outline], _edges(other)[outline]
-    in_image, in_other = np.bincount(lab, weights=a, minlength=n), np.bincount(lab, weights=b, minlength=n)
-    only_image = np.bincount(lab, weights=np.maximum(a - b, 0.0), minlength=n)
-    only_other = np.bincount(lab, weights=np.maximum(b - a, 0.0), minlength=n)
-    wins = (counts >= GHOST_MIN_OUTLINE_PX) & (in_image > in_other) & (only_image > ratio * only_other)
+    in_image = np.bincount(lab, weights=_edges(image)[outline], minlength=n)
+    in_other = np.bincount(lab, weights=_edges(other)[outline], minlength=n)
+    wins = (counts >= GHOST_MIN_OUTLINE_PX) & (in_image > ratio * in_other)
     wins[0] = False
     return wins[labels]
 
