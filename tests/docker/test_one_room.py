@@ -130,7 +130,9 @@ def test_masks_and_tracks_flow_again_soon_after_a_router_restart(box):
     FACTS["router_restart_flow_s"] = round(took, 1)
     box.note(f"router restarted: masks and tracks flow again {took:.1f} s after it was running again")
     assert ok, box.logs(tail=20)
-    assert took <= 5.0
+    # alone on the machine 0.8 s; make test runs the Docker tests beside a worker busy with simulations,
+    # where it once took 5.7 s: the bound is for reconnecting at all (Zenoh's retry), not for CPU time
+    assert took <= 10.0
     assert {s: box.restarts(s) for s in restarts} == restarts  # the services rode it out: none restarted
 
 
