@@ -18,7 +18,8 @@ def pytest_collection_modifyitems(config, items):
     once); all of tests/docker goes to one worker (one image build; its stacks publish host ports)."""
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
-            rel = Path(str(item.fspath)).resolve().relative_to(ROOT / "tests")
+            path = Path(str(item.fspath)).resolve()
+            rel = path.relative_to(ROOT / "tests") if path.is_relative_to(ROOT / "tests") else path
             item.add_marker(pytest.mark.xdist_group("docker" if rel.parts[0] == "docker" else rel.as_posix()))
 
 

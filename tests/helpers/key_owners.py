@@ -27,15 +27,15 @@ class KeyOwners:
         self.site, self.endpoint, self.passwords, self.open_timeout_s = site, endpoint, Path(passwords), open_timeout_s
         self.identities = buspolicy.identities(site)
         self.buses: dict[str, Bus] = {}
-        self._users: dict[tuple[str, str], str | None] = {}  # (key, what) -> user: a feeder asks 15 times a second
+        self._users: dict[tuple[str, str, tuple[str, ...]], str | None] = {}  # (key, what, preferred) -> user: a feeder asks 15 times a second
 
     def _first(self, key: str, attr: str, prefer: tuple[str, ...] = ()) -> str | None:
         """The first user (``prefer`` first) whose ``attr`` key expressions include ``key``; remembered per key."""
-        if (key, attr) not in self._users:
+        if (key, attr, prefer) not in self._users:
             k = zenoh.KeyExpr(key)
             ranked = sorted(self.identities, key=lambda i: prefer.index(i.user) if i.user in prefer else len(prefer))
-            self._users[key, attr] = next((i.user for i in ranked if any(zenoh.KeyExpr(p).includes(k) for p in getattr(i, attr))), None)
-        return self._users[key, attr]
+            self._users[key, attr, prefer] = next((i.user for i in ranked if any(zenoh.KeyExpr(p).includes(k) for p in getattr(i, attr))), None)
+        return self._users[key, attr, prefer]
 
     def owner(self, key: str) -> str:
         """The user allowed to put ``key``; the tracker of the first room when no one is (the router drops it)."""
