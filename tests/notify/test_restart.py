@@ -59,8 +59,12 @@ def test_killed_between_steps_it_resumes_the_escalation_with_no_duplicate(world)
         assert sent_to(fake) == [("Calls", DAUGHTER), ("Messages", DAUGHTER), ("Messages", NEIGHBOUR), ("Messages", NEPHEW)]
         rows = {r["contact"]: r for r in notifications(f"http://127.0.0.1:{port}", "fall-1") if r["channel"] == "sms"}
         assert {c: r["step"] for c, r in rows.items()} == {"daughter": "0", "neighbour": "1", "nephew": "2"}
-        daughter, neighbour = (fake.created("Messages", n)[0].t for n in (DAUGHTER, NEIGHBOUR))
-        assert neighbour - daughter >= 2.4  # not before its time (the restart itself may take longer)
+        # step 1 is queued not before its time after step 0 was (the restart itself may take longer);
+        # measured on the service's own queue times: when each request reaches Twilio also holds the
+        # requests before it (step 0's call goes first), which a busy machine stretches
+        assert rows["neighbour"]["created"] - rows["daughter"]["created"] >= 2.5 - 0.01
+        daughter_call, neighbour = fake.created("Calls", DAUGHTER)[0].t, fake.created("Messages", NEIGHBOUR)[0].t
+        assert neighbour - daughter_call >= 2.0  # and Twilio did not hear of it early either
         # and the next step keeps the schedule: queued one step timeout after the one before (when the
         # restarted process's first request reaches Twilio depends on how busy the machine is)
         assert rows["nephew"]["created"] - rows["neighbour"]["created"] == pytest.approx(2.5, abs=0.5)
