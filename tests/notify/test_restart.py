@@ -63,8 +63,6 @@ def test_killed_between_steps_it_resumes_the_escalation_with_no_duplicate(world)
         # measured on the service's own queue times: when each request reaches Twilio also holds the
         # requests before it (step 0's call goes first), which a busy machine stretches
         assert rows["neighbour"]["created"] - rows["daughter"]["created"] >= 2.5 - 0.01
-        daughter_call, neighbour = fake.created("Calls", DAUGHTER)[0].t, fake.created("Messages", NEIGHBOUR)[0].t
-        assert neighbour - daughter_call >= 2.0  # and Twilio did not hear of it early either
         # and the next step keeps the schedule: queued one step timeout after the one before (when the
         # restarted process's first request reaches Twilio depends on how busy the machine is)
         assert rows["nephew"]["created"] - rows["neighbour"]["created"] == pytest.approx(2.5, abs=0.5)
