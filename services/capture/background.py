@@ -65,6 +65,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from services.common.colour import Box, apply_boxes, to_hsv
 from services.common.config.capture import CaptureParams
 
 _KERNEL = np.ones((3, 3), np.uint8)
@@ -72,6 +73,7 @@ BOOTSTRAP_SAMPLES = 9
 LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
 ARRIVAL_EDGE_RATIO = 1.0  # someone came and stood still there (or stands there) when its outline is this much more an edge of the frame than of it
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
+COLOUR_RING_PX = 4  # colour ghosts: the room around a blob is this wide a ring of it
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each direction
 LIGHT_EVERY_S = 0.5  # and again this often
@@ -86,6 +88,7 @@ class Motion:
     updated: bool = False  # the background was blended with this frame
     settling: bool = False  # the background is still being learned: the mask is empty, not "no motion"
     image: np.ndarray | None = None  # the frame as compared with the background (scaled to its light: follow_light)
+    ghosts: list[tuple[int, int, int, int]] | None = None  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
 
 
 class MotionDetector(ABC):
@@ -93,11 +96,13 @@ class MotionDetector(ABC):
 
     @abstractmethod
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
-              settled: np.ndarray | None = None) -> Motion:
+              settled: np.ndarray | None = None, colours: list[list[Box]] | None = None) -> Motion:
         """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
         out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
         kept out of start-up ghost healing; settled: (H, W) bool where tracked people who have
-        walked are (no ghost there, whatever its outline: their races are people).
+        walked are (no ghost there, whatever its outline: their races are people); colours: the
+        HSV boxes of the races that have walked (a still blob the background holds them in, and
+        the frame does not, is their ghost).
 
         Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
         """
@@ -133,6 +138,7 @@ class PaperBackground(MotionDetector):
         self.light_followed = 0  # frames scaled back to the background's light (follow_light)
         self._gain: np.ndarray | None = None
         self._gain_until = 0.0
+        self._healed: list[tuple[int, int, int, int]] = []  # boxes of the ghost blobs healed in this frame
 
     @property
     def background(self) -> np.ndarray | None:
@@ -279,7 +285,8 @@ class PaperBackground(MotionDetector):
         return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
 
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
-              settled: np.ndarray | None = None) -> Motion:
+              settled: np.ndarray | None = None, colours: list[list[Box]] | None = None) -> Motion:
+        self._healed = []
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
             return Motion(np.zeros(image.shape[:2], bool))
@@ -316,10 +323,10 @@ class PaperBackground(MotionDetector):
               or self._absorbed is not None) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             changed = self._restore_absorbed(image, t)
-            if self._absorb_ghosts(image, t, mask, protect, tracked, settled) or changed:
+            if self._absorb_ghosts(image, t, mask, protect, tracked, settled, colours) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
-        return Motion(mask.view(bool), updated=updated, image=image)
+        return Motion(mask.view(bool), updated=updated, image=image, ghosts=self._healed or None)
 
     def _lighting_change(self, image: np.ndarray, t: float) -> Motion:
         self.lighting_changes += 1
@@ -370,7 +377,8 @@ class PaperBackground(MotionDetector):
 
 
     def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None,
-                       tracked: np.ndarray | None = None, settled: np.ndarray | None = None) -> bool:
+                       tracked: np.ndarray | None = None, settled: np.ndarray | None = None,
+                       colours: list[list[Box]] | None = None) -> bool:
         """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
@@ -393,8 +401,12 @@ class PaperBackground(MotionDetector):
         ghosts = self._outline_ghosts(image, t, mask)
         if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
             ghosts &= ~np.asarray(settled, dtype=bool)
+        ghosts |= self._colour_ghosts(image, t, mask, colours)
         if not (still.any() or ghosts.any()):
             return False
+        if ghosts.any():  # told to the tracker: a race that stood on them stood on no one
+            n, _, stats, _ = cv2.connectedComponentsWithStats(ghosts.view(np.uint8), connectivity=8)
+            self._healed = [(int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in stats[1:]]
         bg = self.background.copy()
         self._remember(still & ~ghosts, bg)
         if ghosts.any() and self._absorbed is not None:  # what a ghost showed is no one's earlier background
@@ -423,6 +435,41 @@ class PaperBackground(MotionDetector):
             return np.zeros(mask.shape, bool)
         still = (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
         return _outline_wins(still, self.background, image, self.p.ghost_edge_ratio, beside=mask & (1 - still))
+
+    def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, colours: list[list[Box]] | None) -> np.ndarray:
+        """(H, W) bool: the still motion blobs that are ghosts, told by the colours of the people who walked.
+
+        A person who stood or sat still while the background was learnt is in it; when they go,
+        their race follows them and the background still holds them where they were.  There,
+        the background's pixels match their colour model and the frame's (the armchair, the
+        floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
+        (at least 1 s) at least ``colour_ghost_share`` of whose background pixels match a walked
+        race's model, ``colour_ghost_ratio`` times more than its frame pixels and its ring of
+        room do, is a ghost, under any race.  A person standing in front of it shows their
+        colours in the frame; a room of their colours shows them around it too.
+        """
+        if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
+            return np.zeros(mask.shape, bool)
+        still = (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
+        n, labels = cv2.connectedComponents(still, connectivity=8)
+        if n <= 1:
+            return np.zeros(mask.shape, bool)
+        bg_hsv, frame_hsv = to_hsv(self.background), to_hsv(image)
+        in_bg = np.zeros(mask.shape, bool)
+        in_frame = np.zeros(mask.shape, bool)
+        for boxes in colours:  # at most max_races models
+            in_bg |= apply_boxes(bg_hsv, boxes)
+            in_frame |= apply_boxes(frame_hsv, boxes)
+        ring = cv2.dilate(labels.astype(np.uint16), _KERNEL, iterations=COLOUR_RING_PX)
+        ring[mask.view(bool)] = 0  # the room around each blob, not what moves nor other blobs
+        area = np.bincount(labels.ravel(), minlength=n).astype(float)
+        around = np.bincount(ring.ravel(), minlength=n).astype(float)
+        bg = np.bincount(labels[in_bg], minlength=n) / np.maximum(area, 1.0)
+        frame = np.bincount(labels[in_frame], minlength=n) / np.maximum(area, 1.0)
+        room = np.bincount(ring[in_frame], minlength=n) / np.maximum(around, 1.0)
+        wins = (area >= GHOST_MIN_OUTLINE_PX) & (bg >= self.p.colour_ghost_share) & (bg >= self.p.colour_ghost_ratio * np.maximum(frame, room))
+        wins[0] = False
+        return wins[labels]
 
     def _restore_absorbed(self, image: np.ndarray, t: float) -> bool:
         """Absorbed pixels whose earlier background shows again, unchanged for the ghost time, get it back.

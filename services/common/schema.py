@@ -146,6 +146,7 @@ class MaskFrame:
     greyscale: bool = False
     lighting_change: bool = False
     settling: bool = False  # capture is (re)learning its background: the motion mask is empty, not "nobody moves"
+    ghosts: list[tuple[int, int, int, int]] = field(default_factory=list)  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -174,9 +175,10 @@ class Masks(Message):
     greyscale: bool = False
     lighting_change: bool = False
     settling: bool = False
+    ghosts: list[list[int]] = field(default_factory=list)  # x0, y0, x1, y1 of each blob healed as a ghost (what was no one)
     RANGES: ClassVar[dict[str, tuple[float, float]]] = {
         "width": (1, 4096), "height": (1, 4096), "grid": (1, 256), "hist_cells": (0, 65535), "races": (0, 2**31),
-        "race_hist": (0, 2**32), "race_cover": (0.0, 1.0)}
+        "race_hist": (0, 2**32), "race_cover": (0.0, 1.0), "ghosts": (0, 4096)}
     CAPS: ClassVar[dict[str, str]] = {"races": "max_races", "race_hist": "max_races", "race_cover": "max_races"}
 
     def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
@@ -192,6 +194,9 @@ class Masks(Message):
         if bits > limits.max_mask_bits:
             raise DecodeError(f"masks: {self.width}x{self.height} with {len(self.races)} races is {bits} mask bits "
                               f"(at most {limits.max_mask_bits}: reliability.messages.max_mask_bits)")
+        for k, box in enumerate(self.ghosts):
+            if len(box) != 4 or not (box[0] < box[2] <= self.width and box[1] < box[3] <= self.height):
+                raise DecodeError(f"masks: ghosts[{k}] must be [x0, y0, x1, y1] with x0 < x1 <= width and y0 < y1 <= height, got {box}")
         cells = self.grid[0] * self.grid[1]
         if len(self.hist_cells) > cells or any(c >= cells for c in self.hist_cells):
             raise DecodeError("masks: histogram cells outside the grid")
@@ -212,6 +217,7 @@ class Masks(Message):
             race_hist=[np.asarray(frame.race_hist.get(r, np.zeros(HIST_LEN)), dtype=int).tolist() for r in races] if frame.race_hist else [],
             race_cover=[round(float(frame.race_cover.get(r, 0.0)), 4) for r in races] if frame.race_cover else [],
             greyscale=frame.greyscale, lighting_change=frame.lighting_change, settling=frame.settling,
+            ghosts=[list(map(int, b)) for b in frame.ghosts],
             t_ns=int(frame.t * 1e9), seq=frame.seq, **header,
         )
 
@@ -233,7 +239,7 @@ class Masks(Message):
         race_cover = {r: float(c) for r, c in zip(self.races, self.race_cover)}
         return MaskFrame(self.camera, self.t_ns / 1e9, self.seq, unpack_masks(self.motion, shape),
                          hist.reshape(rows, cols, HIST_LEN), colour, race_hist, race_cover, self.greyscale, self.lighting_change,
-                         self.settling)
+                         self.settling, [tuple(b) for b in self.ghosts])
 
 
 @message

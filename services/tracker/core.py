@@ -88,7 +88,7 @@ class TrackerCore:
         colour_masks = {rid: [f.colour.get(rid) if f is not None else None for f in self.frames] for rid in races_with_colour}
         self.fitness.set_masks(motion, {k: v for k, v in colour_masks.items() if any(m is not None for m in v)})
         self.explorers.set_motion(motion, self.rng, pool=max(256, 2 * self.p.explorers))
-        lost: list[Track] = []
+        lost: list[Track] = self._ghost_deaths(t)
         born: list[int] = []
         self._claims_now = self._claims()  # image boxes of the people tracked: once per set of masks
         for _ in range(self.p.iterations_per_frame):
@@ -272,6 +272,42 @@ class TrackerCore:
             for r in races.info
         ])
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
+        gone = races.remove(keep)
+        return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
+
+    def _ghost_deaths(self, t: float) -> list[Track]:
+        """Races that stood on ghosts die with them.
+
+        Capture reports the blobs it healed as ghosts (what its background held of someone who
+        has gone: ``MaskFrame.ghosts``).  A race born there learned the room's colours (the
+        armchair the ghost sat in) and would live on them and on what is left of the ghost,
+        sinking as that goes.  One that has not walked, whose position falls in a healed blob in
+        ``min_views`` cameras (of those online) within ``ghost_window_s``, dies now, reported
+        as lost like any death.  A race that walked is a person: what heals near it is not them.
+        """
+        races, p = self.races, self.p
+        if p.ghost_window_s <= 0 or not len(races) or not any(f is not None and f.ghosts for f in self.frames):
+            return []
+        need = min(p.min_views, int(self.fitness.active.sum()))
+        keep = np.ones(len(races), bool)
+        for c, f in enumerate(self.frames):
+            if f is None or not f.ghosts:
+                continue
+            boxes = np.asarray(f.ghosts, float)  # (G, 4) x0, y0, x1, y1
+            uv = self.rig.project_image(c, races.position)  # (R, 2)
+            inside = ((uv[:, None] >= boxes[None, :, :2]) & (uv[:, None] < boxes[None, :, 2:])).all(axis=2).any(axis=1)
+            for r in np.flatnonzero(inside):
+                races.info[r].ghost_seen[c] = t
+        for r, info in enumerate(races.info):
+            if info.walked or not info.ghost_seen:
+                continue
+            info.ghost_seen = {c: s for c, s in info.ghost_seen.items() if t - s <= p.ghost_window_s}
+            if len(info.ghost_seen) >= max(1, need):
+                keep[r] = False
+        if keep.all():
+            return []
+        last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max()) if races.fit.size else 0.0)
+                for i, r in enumerate(races.info) if not keep[i]}
         gone = races.remove(keep)
         return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
 

@@ -46,7 +46,9 @@ class RaceInfo:
     sat_since: float | None = None  # ... since when ...
     sat_t: float = -np.inf  # ... and when last
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
-    walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
+    walked: bool = False  # walked upright for body.walked_frames frames (stature samples) and walked_m away: a person, not a ghost
+    ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
+    walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
 
     @property
     def lying(self) -> bool:
