@@ -96,13 +96,13 @@ class MotionDetector(ABC):
 
     @abstractmethod
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
-              settled: np.ndarray | None = None, colours: list[list[Box]] | None = None) -> Motion:
+              settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
         """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
         out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
         kept out of start-up ghost healing; settled: (H, W) bool where tracked people who have
-        walked are (no ghost there, whatever its outline: their races are people); colours: the
-        HSV boxes of the races that have walked (a still blob the background holds them in, and
-        the frame does not, is their ghost).
+        walked are (no ghost there, whatever its outline: their races are people); colours: per
+        race that has walked, its HSV boxes and (H, W) bool where it is (a still blob away from
+        them that the background holds their colours in, and the frame does not, is their ghost).
 
         Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
         """
@@ -285,7 +285,7 @@ class PaperBackground(MotionDetector):
         return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
 
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
-              settled: np.ndarray | None = None, colours: list[list[Box]] | None = None) -> Motion:
+              settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
         self._healed = []
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
@@ -378,7 +378,7 @@ class PaperBackground(MotionDetector):
 
     def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None,
                        tracked: np.ndarray | None = None, settled: np.ndarray | None = None,
-                       colours: list[list[Box]] | None = None) -> bool:
+                       colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> bool:
         """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
@@ -436,17 +436,21 @@ class PaperBackground(MotionDetector):
         still = (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
         return _outline_wins(still, self.background, image, self.p.ghost_edge_ratio, beside=mask & (1 - still))
 
-    def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, colours: list[list[Box]] | None) -> np.ndarray:
+    def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray,
+                       colours: list[tuple[list[Box], np.ndarray | None]] | None) -> np.ndarray:
         """(H, W) bool: the still motion blobs that are ghosts, told by the colours of the people who walked.
 
         A person who stood or sat still while the background was learnt is in it; when they go,
         their race follows them and the background still holds them where they were.  There,
         the background's pixels match their colour model and the frame's (the armchair, the
         floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
-        (at least 1 s) at least ``colour_ghost_share`` of whose background pixels match a walked
+        (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match a walked
         race's model, ``colour_ghost_ratio`` times more than its frame pixels and its ring of
-        room do, is a ghost, under any race.  A person standing in front of it shows their
-        colours in the frame; a room of their colours shows them around it too.
+        room match any walked race's, and less than half of which lies where that race's person
+        is now, is a ghost, under any race.  A person standing in front of it shows their colours
+        in the frame; a room of their colours shows them around it too; and a still part of
+        someone in front of something of their colour (their legs before a sofa of their shirt's
+        green) is where they are.
         """
         if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
             return np.zeros(mask.shape, bool)
@@ -455,19 +459,21 @@ class PaperBackground(MotionDetector):
         if n <= 1:
             return np.zeros(mask.shape, bool)
         bg_hsv, frame_hsv = to_hsv(self.background), to_hsv(image)
-        in_bg = np.zeros(mask.shape, bool)
-        in_frame = np.zeros(mask.shape, bool)
-        for boxes in colours:  # at most max_races models
-            in_bg |= apply_boxes(bg_hsv, boxes)
-            in_frame |= apply_boxes(frame_hsv, boxes)
         ring = cv2.dilate(labels.astype(np.uint16), _KERNEL, iterations=COLOUR_RING_PX)
         ring[mask.view(bool)] = 0  # the room around each blob, not what moves nor other blobs
-        area = np.bincount(labels.ravel(), minlength=n).astype(float)
-        around = np.bincount(ring.ravel(), minlength=n).astype(float)
-        bg = np.bincount(labels[in_bg], minlength=n) / np.maximum(area, 1.0)
-        frame = np.bincount(labels[in_frame], minlength=n) / np.maximum(area, 1.0)
-        room = np.bincount(ring[in_frame], minlength=n) / np.maximum(around, 1.0)
-        wins = (area >= GHOST_MIN_OUTLINE_PX) & (bg >= self.p.colour_ghost_share) & (bg >= self.p.colour_ghost_ratio * np.maximum(frame, room))
+        area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
+        around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
+        in_frame = np.zeros(mask.shape, bool)
+        held = []  # per walked race: the share of each blob's background in its colours, and of the blob where it is
+        for boxes, where in colours:  # at most max_races models
+            in_frame |= apply_boxes(frame_hsv, boxes)
+            there = np.zeros(n) if where is None else np.bincount(labels[where], minlength=n) / area
+            held.append((np.bincount(labels[apply_boxes(bg_hsv, boxes)], minlength=n) / area, there))
+        shown = np.maximum(np.bincount(labels[in_frame], minlength=n) / area, np.bincount(ring[in_frame], minlength=n) / around)
+        wins = np.zeros(n, bool)
+        for bg, there in held:
+            wins |= (bg >= self.p.colour_ghost_share) & (bg >= self.p.colour_ghost_ratio * shown) & (there < 0.5)
+        wins &= area >= GHOST_MIN_OUTLINE_PX
         wins[0] = False
         return wins[labels]
 

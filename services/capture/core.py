@@ -116,7 +116,8 @@ class CaptureCore:
             if self.params.ghost_edge_ratio > 0:  # only outline ghosts ask where the races that walked are
                 self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
             if self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who walked
-                self._walked = [m.boxes for m in models if not m.still and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races] or None
+                walked = [m for m in models if not m.still and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
+                self._walked = [(m.boxes, self._tracked_area([m], motion.mask.shape)) for m in walked] or None
         if greyscale:
             return out
         idx = np.flatnonzero(motion.mask)

@@ -281,22 +281,24 @@ class TrackerCore:
         Capture reports the blobs it healed as ghosts (what its background held of someone who
         has gone: ``MaskFrame.ghosts``).  A race born there learned the room's colours (the
         armchair the ghost sat in) and would live on them and on what is left of the ghost,
-        sinking as that goes.  One that has not walked, whose position falls in a healed blob in
-        ``min_views`` cameras (of those online) within ``ghost_window_s``, dies now, reported
-        as lost like any death.  A race that walked is a person: what heals near it is not them.
+        sinking as that goes.  One that has not walked, whose position falls in a healed blob and
+        has no motion there any more (under ``still_motion``: the blob was its motion), in
+        ``min_views`` cameras (of those online) within ``ghost_window_s``, dies now, reported as
+        lost like any death.  A race that walked is a person: what heals near it is not them.
         """
         races, p = self.races, self.p
         if p.ghost_window_s <= 0 or not len(races) or not any(f is not None and f.ghosts for f in self.frames):
             return []
         need = min(p.min_views, int(self.fitness.active.sum()))
         keep = np.ones(len(races), bool)
+        motion = self.fitness.evaluate(races.position).p_mov  # (C, R), in these masks
         for c, f in enumerate(self.frames):
             if f is None or not f.ghosts:
                 continue
             boxes = np.asarray(f.ghosts, float)  # (G, 4) x0, y0, x1, y1
             uv = self.rig.project_image(c, races.position)  # (R, 2)
             inside = ((uv[:, None] >= boxes[None, :, :2]) & (uv[:, None] < boxes[None, :, 2:])).all(axis=2).any(axis=1)
-            for r in np.flatnonzero(inside):
+            for r in np.flatnonzero(inside & (motion[c] < p.still_motion)):
                 races.info[r].ghost_seen[c] = t
         for r, info in enumerate(races.info):
             if info.walked or not info.ghost_seen:
