@@ -101,7 +101,7 @@ class MotionDetector(ABC):
         out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
         kept out of start-up ghost healing; settled: (H, W) bool where tracked people who have
         walked are (no ghost there, whatever its outline: their races are people); colours: per
-        race that has walked, its HSV boxes and (H, W) bool where it is (a still blob away from
+        race that walked somewhere (``ColourModel.travelled``), its HSV boxes and (H, W) bool where it is (a still blob away from
         them that the background holds their colours in, and the frame does not, is their ghost).
 
         Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
@@ -438,15 +438,15 @@ class PaperBackground(MotionDetector):
 
     def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray,
                        colours: list[tuple[list[Box], np.ndarray | None]] | None) -> np.ndarray:
-        """(H, W) bool: the still motion blobs that are ghosts, told by the colours of the people who walked.
+        """(H, W) bool: the still motion blobs that are ghosts, told by the colours of the people who went.
 
         A person who stood or sat still while the background was learnt is in it; when they go,
         their race follows them and the background still holds them where they were.  There,
         the background's pixels match their colour model and the frame's (the armchair, the
         floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
-        (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match a walked
-        race's model, ``colour_ghost_ratio`` times more than its frame pixels and its ring of
-        room match any walked race's, and less than half of which lies where that race's person
+        (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match the model
+        of a race that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels
+        and its ring of room match any such race's, and less than half of which lies where that race's person
         is now, is a ghost, under any race.  A person standing in front of it shows their colours
         in the frame; a room of their colours shows them around it too; and a still part of
         someone in front of something of their colour (their legs before a sofa of their shirt's
@@ -464,7 +464,7 @@ class PaperBackground(MotionDetector):
         area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
         around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
         in_frame = np.zeros(mask.shape, bool)
-        held = []  # per walked race: the share of each blob's background in its colours, and of the blob where it is
+        held = []  # per race that went: the share of each blob's background in its colours, and of the blob where it is
         for boxes, where in colours:  # at most max_races models
             in_frame |= apply_boxes(frame_hsv, boxes)
             there = np.zeros(n) if where is None else np.bincount(labels[where], minlength=n) / area

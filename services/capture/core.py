@@ -55,7 +55,7 @@ class CaptureCore:
         self._protect: np.ndarray | None = None  # tracked-race pixels of the last frame
         self._tracked: np.ndarray | None = None  # the tracked races' (widened) ROIs in the last frame
         self._settled: np.ndarray | None = None  # ... those of the races that have walked (people, not ghosts)
-        self._walked: list | None = None  # ... and their colour models' HSV boxes
+        self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are
 
     # ----------------------------------------------------------------- input
     def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -103,21 +103,21 @@ class CaptureCore:
         bgr, grey = self._prepare(frame_bgr)
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
         motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None,
-                                   self._tracked if self.params.protect_tracked else None, self._settled, self._walked)
+                                   self._tracked if self.params.protect_tracked else None, self._settled, self._went)
         if bgr is not None and motion.image is not None and motion.image.ndim == 3:
             bgr = motion.image  # its colours under the background's light (follow_light)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling,
                         ghosts=list(motion.ghosts or []))
-        self._protect = self._tracked = self._settled = self._walked = None
+        self._protect = self._tracked = self._settled = self._went = None
         if models and self.params.protect_tracked:
             self._tracked = self._tracked_area(models, motion.mask.shape)
             if self.params.ghost_edge_ratio > 0:  # only outline ghosts ask where the races that walked are
                 self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
-            if self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who walked
-                walked = [m for m in models if not m.still and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
-                self._walked = [(m.boxes, self._tracked_area([m], motion.mask.shape)) for m in walked] or None
+            if self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
+                went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
+                self._went = [(m.boxes, self._tracked_area([m], motion.mask.shape)) for m in went] or None
         if greyscale:
             return out
         idx = np.flatnonzero(motion.mask)

@@ -68,7 +68,7 @@ TRACK_FIELDS: dict[str, tuple[Any, tuple[float, float] | None]] = {
 BOX = (-(2**16), 2**16)
 COLOUR_MODEL_FIELDS: dict[str, tuple[Any, tuple[float, float] | None]] = {
     "race": (int, (0, 2**31)), "boxes": (list[list[int]], (0, 255)), "roi": (dict[str, list[int]], BOX),
-    "person": (dict[str, list[int]], BOX), "still": (bool, None),
+    "person": (dict[str, list[int]], BOX), "still": (bool, None), "travelled": (bool, None),
 }
 
 
@@ -98,6 +98,8 @@ class ColourModel:
     confirmed race whose colour is not learned yet is sent with no boxes and only ``person``.
     ``still``: the race has not walked (upright, for the tracker's ``body.walked_frames``): it may
     have been born on a ghost, so capture's outline ghosts may heal under it (a race that walked is a person).
+    ``travelled``: it walked somewhere (``body.travelled_m``): capture looks for the ghosts of its
+    colours away from where it is (colour ghosts).
     """
 
     race: int
@@ -105,6 +107,7 @@ class ColourModel:
     roi: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
     person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
     still: bool = False
+    travelled: bool = False
 
     def to_dict(self) -> dict:
         d = {"race": self.race, "boxes": [list(b) for b in self.boxes], "roi": {k: list(v) for k, v in self.roi.items()}}
@@ -112,6 +115,8 @@ class ColourModel:
             d["person"] = {k: list(v) for k, v in self.person.items()}
         if self.still:
             d["still"] = True
+        if self.travelled:
+            d["travelled"] = True
         return d
 
     @classmethod
@@ -122,13 +127,15 @@ class ColourModel:
             person = {str(k): tuple(int(x) for x in v) for k, v in d.get("person", {}).items()}
             race = int(d["race"])
             still = d.get("still", False)
+            travelled = d.get("travelled", False)
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise DecodeError(f"colour model: {exc}") from None
         if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in (*roi.values(), *person.values())):
             raise DecodeError("colour model: boxes need 6 values and rois 4")
-        if not isinstance(still, bool):
-            raise DecodeError(f"colour model: still must be true or false, got {still!r}")
-        return cls(race, boxes, roi, person, still)  # type: ignore[arg-type]
+        for name, flag in (("still", still), ("travelled", travelled)):
+            if not isinstance(flag, bool):
+                raise DecodeError(f"colour model: {name} must be true or false, got {flag!r}")
+        return cls(race, boxes, roi, person, still, travelled)  # type: ignore[arg-type]
 
 
 @dataclass

@@ -196,12 +196,13 @@ class BodyModel:
             if speed[r] >= p.walking_speed and upright:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
+                info.walked = info.walked or info.stature_samples >= p.walked_frames
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
-            if not info.walked and info.walk_from is not None and info.stature_samples >= p.walked_frames:
+            if info.walked and not info.travelled:
                 # a walk goes somewhere: a race converging on a still blob (a ghost) moves fast at birth, but not far
                 step = races.position[r, :2] - info.walk_from
-                info.walked = float(step @ step) >= p.walked_m ** 2
+                info.travelled = float(step @ step) >= p.travelled_m ** 2
             info.centre = None if np.isnan(centres[r]).any() else centres[r]
             info.stooped = bool(stooped[r])
             info.body = bodies[r][1] if r in bodies else None

@@ -281,31 +281,37 @@ class TrackerCore:
         Capture reports the blobs it healed as ghosts (what its background held of someone who
         has gone: ``MaskFrame.ghosts``).  A race born there learned the room's colours (the
         armchair the ghost sat in) and would live on them and on what is left of the ghost,
-        sinking as that goes.  One that has not walked, whose position falls in a healed blob and
-        has no motion there any more (under ``still_motion``: the blob was its motion), in
-        ``min_views`` cameras (of those online) within ``ghost_window_s``, dies now, reported as
-        lost like any death.  A race that walked is a person: what heals near it is not them.
+        sinking as that goes.  One that has not walked anywhere (``travelled``: a race that did
+        is a person, and what heals near it is not them), whose position fell in a healed blob
+        with no motion left there (under ``still_motion``: the blob was its motion) in
+        ``min_views`` cameras (of those online) within ``ghost_window_s``, dies, reported as lost
+        like any death; unless one of its individuals is on someone (motion fitness over
+        ``birth_threshold`` in these masks, all views together): a person getting up beside the
+        ghost of where they lay, whom the race will follow.
         """
         races, p = self.races, self.p
-        if p.ghost_window_s <= 0 or not len(races) or not any(f is not None and f.ghosts for f in self.frames):
+        if p.ghost_window_s <= 0 or not len(races):
             return []
-        need = min(p.min_views, int(self.fitness.active.sum()))
-        keep = np.ones(len(races), bool)
-        motion = self.fitness.evaluate(races.position).p_mov  # (C, R), in these masks
+        reported = any(f is not None and f.ghosts for f in self.frames)
+        if not reported and not any(r.ghost_seen for r in races.info):
+            return []
+        R, M = len(races), races.size
+        pts = np.concatenate([races.position, races.pop.reshape(-1, 3)])
+        scores = self.fitness.evaluate(pts)  # motion only, in these masks
         for c, f in enumerate(self.frames):
             if f is None or not f.ghosts:
                 continue
             boxes = np.asarray(f.ghosts, float)  # (G, 4) x0, y0, x1, y1
             uv = self.rig.project_image(c, races.position)  # (R, 2)
             inside = ((uv[:, None] >= boxes[None, :, :2]) & (uv[:, None] < boxes[None, :, 2:])).all(axis=2).any(axis=1)
-            for r in np.flatnonzero(inside & (motion[c] < p.still_motion)):
+            for r in np.flatnonzero(inside & (scores.p_mov[c, :R] < p.still_motion)):
                 races.info[r].ghost_seen[c] = t
+        someone = (self.fitness.explorer_fitness(scores, slice(R, None)).reshape(R, M) >= p.birth_threshold).any(axis=1)
+        need = max(1, min(p.min_views, int(self.fitness.active.sum())))
+        keep = np.ones(R, bool)
         for r, info in enumerate(races.info):
-            if info.walked or not info.ghost_seen:
-                continue
             info.ghost_seen = {c: s for c, s in info.ghost_seen.items() if t - s <= p.ghost_window_s}
-            if len(info.ghost_seen) >= max(1, need):
-                keep[r] = False
+            keep[r] = info.travelled or len(info.ghost_seen) < need or someone[r]
         if keep.all():
             return []
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max()) if races.fit.size else 0.0)
@@ -353,6 +359,7 @@ class TrackerCore:
         by_id = {r.id: r for r in races.info}
         for g, st in into.items():  # what tells the head end of a lying body goes on with it, and that it walked
             by_id[st].walked |= by_id[g].walked
+            by_id[st].travelled |= by_id[g].travelled
             for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t")):
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:
@@ -461,8 +468,8 @@ class TrackerCore:
         out = []
         for r in self.races.info:
             if r.colour is not None:
-                r.colour.person, r.colour.still = r.person, not r.walked
+                r.colour.person, r.colour.still, r.colour.travelled = r.person, not r.walked, r.travelled
                 out.append(r.colour)
             elif r.confirmed and r.person:
-                out.append(ColourModel(r.id, [], {}, dict(r.person), not r.walked))
+                out.append(ColourModel(r.id, [], {}, dict(r.person), not r.walked, r.travelled))
         return out

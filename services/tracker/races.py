@@ -46,9 +46,10 @@ class RaceInfo:
     sat_since: float | None = None  # ... since when ...
     sat_t: float = -np.inf  # ... and when last
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
-    walked: bool = False  # walked upright for body.walked_frames frames (stature samples) and walked_m away: a person, not a ghost
-    ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
+    walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
+    travelled: bool = False  # ... and got body.travelled_m from where it began to: it went somewhere
     walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
+    ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
 
     @property
     def lying(self) -> bool:

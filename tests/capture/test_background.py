@@ -317,3 +317,46 @@ def test_a_still_person_stays_seen_and_the_room_still_while_the_light_drifts(fol
         assert min(cover) > 0.9 and max(false) < 0.005, (min(cover), max(false))
     else:  # the swing re-learns the background (more than half the frame differs), the person in it
         assert det.lighting_changes > 0 and min(cover) < 0.1, (det.lighting_changes, min(cover))
+
+
+def _shirt_boxes(person):
+    """A walked race's colour model of ``person``'s shirt: one HSV box around it."""
+    h, s, v = (int(c) for c in cv2.cvtColor(np.uint8([[person.shirt]]), cv2.COLOR_BGR2HSV)[0, 0])
+    return [(max(0, h - 8), min(179, h + 8), max(0, s - 50), min(255, s + 50), max(0, v - 50), min(255, v + 50))]
+
+
+@pytest.mark.parametrize("case", ["healed", "off", "she is there"])
+def test_the_ghost_of_someone_who_sat_through_start_up_heals_by_their_colours_under_a_race(case):
+    """She sits still from the first frame through the bootstrap (the background holds her), then
+    gets up and walks off; a race born on her ghost protects it, and with outline ghosts off
+    nothing else heals it.  Her walked race's colours are in the background there and neither in
+    the frame nor in the room around it: it is her ghost, healed within 2 s and reported
+    (``Motion.ghosts``, for the tracker to end the race on it).  Not with colour ghosts off; and
+    not while she is there herself (her person box over it: a still part of her before something
+    of her colour)."""
+    room = Room()
+    her = Person(x=100, y=215)
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=0.0,
+                                        colour_ghost_ratio=0.0 if case == "off" else 3.0))
+    ghost_px = room.render([her])[1] > 0
+    ys, xs = ghost_px.nonzero()
+    box = np.zeros_like(ghost_px)
+    box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True  # the race on the ghost: its person box
+    leave = int(4 * FPS)
+    at = lambda i: Person(x=100 + 6 * max(0, i - leave), y=215)  # noqa: E731
+    cover, reported = {}, []
+    for i in range(leave + int(4 * FPS)):
+        img, labels = room.render([at(i)])
+        where = box if case == "she is there" else cv2.dilate((labels > 0).view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
+        m = det.apply(img, i / FPS, protect=ghost_px, tracked=box, colours=[(_shirt_boxes(her), where)])
+        cover[i] = (m.mask & ghost_px & (labels == 0)).mean() / ghost_px.mean()
+        reported += [(i, b) for b in m.ghosts or []]
+    assert cover[leave + 8] > 0.3  # she went: her ghost shows
+    late = max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS)))
+    if case == "healed":
+        assert late < 0.02, late
+        x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+        assert any(b[0] <= x1 and b[2] >= x0 and b[1] <= y1 and b[3] >= y0 and leave < i <= leave + 2 * FPS for i, b in reported), reported
+    else:
+        assert late > 0.3, late
+        assert not reported

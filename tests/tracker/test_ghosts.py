@@ -1,0 +1,63 @@
+"""A race that stood on a ghost dies with it (TrackerCore._ghost_deaths): capture reports the blobs
+it healed as ghosts; a race that has not walked, with no motion left where it stands, in min_views
+cameras, is no one."""
+import numpy as np
+import pytest
+
+from helpers.simrun import run_scenario
+from services.common.schema import HIST_LEN, MaskFrame
+from services.replay.pipeline import RoomPipeline
+from services.replay.simsite import site_for_simulation
+from services.sim.world import Simulation
+
+
+def _tracker():
+    sim = Simulation("walk", seed=0)
+    site = site_for_simulation(sim)
+    return RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+
+
+def _frames(tracker, point, ghost_in, moving_in=()):
+    """Masks of every camera: motion only round ``point`` in ``moving_in``, and a healed ghost box
+    round it in the cameras ``ghost_in``."""
+    out = {}
+    for c, cid in enumerate(tracker.rig.ids):
+        w, h = (int(v) for v in tracker.rig.size[c])
+        u, v = np.rint(tracker.rig.project_image(c, np.asarray([point]))[0]).astype(int)
+        motion = np.zeros((h, w), bool)
+        if c in moving_in:
+            motion[max(0, v - 12):v + 12, max(0, u - 6):u + 6] = True
+        ghosts = [(max(0, u - 15), max(0, v - 30), min(w, u + 15), min(h, v + 30))] if c in ghost_in else []
+        out[cid] = MaskFrame(cid, 0.0, 1, motion, np.zeros((6, 8, HIST_LEN), np.uint16), ghosts=ghosts)
+    return out
+
+
+@pytest.mark.parametrize("case", ["on a ghost", "walked", "moving", "one view"])
+def test_a_race_that_has_not_walked_dies_with_the_ghost_healed_under_it(case):
+    tracker = _tracker()
+    point = np.array([2.0, 2.0, 0.8])
+    info = tracker.races.found(np.tile(point, (5, 1)), 0.0, tracker.rng, tracker.sigma)
+    info.confirmed = True
+    info.walked = case == "walked"
+    cams = range(len(tracker.rig.ids))
+    ghost_in = [0] if case == "one view" else list(cams)
+    out = tracker.step(1.0, _frames(tracker, point, ghost_in, moving_in=cams if case == "moving" else ()))
+    alive = info.id in [r.id for r in tracker.races.info]
+    if case == "on a ghost":
+        assert not alive and [tr.id for tr in out.lost] == [info.id]  # reported lost, like any death
+    else:
+        assert alive and not out.lost
+
+
+def test_someone_who_sat_through_a_restart_leaves_no_phantom_when_they_get_up():
+    """sit-armchair-getup from 15 s: the system starts while sam sits still in the armchair (the
+    first background holds her).  At 44 s she gets up and walks off; her ghost in the armchair
+    was published as a person for 29 s.  Capture heals it by her colours (in the background, not
+    in the frame), the race on it dies with it: no phantom over 2 s, and no alarm."""
+    run = run_scenario("sit-armchair-getup", 75.0, seed=0, alarms=True, capture={"beta_s": 15.0}, start_s=15.0,
+                       warmup_s=17.0)
+    s = run.summary
+    assert s["longest_phantom_s"] < 2.0, s
+    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
+    after = [tracks for t, tracks, _ in run.steps if t >= 50.0]
+    assert after and all(len(tracks) == 1 for tracks in after)
