@@ -74,6 +74,7 @@ class AlarmEngine:
         self.cameras = {(r.id, c.id): CameraWatch() for r in site.rooms for c in r.cameras}
         self.daytime = TimeWindow.parse(site.rules.inactivity.daytime, site.timezone)
         self.last_seen: tuple[str, float] | None = None  # (room, t) where somebody was last seen
+        self.unseen_since_start = False  # last_seen is the service's start, not a sighting (watch_from_start)
         self.inactivity_alarm: str | None = None
         self.cameras_expected_since: float | None = None  # see expect_camera_reports
         self.deaf_until: float | None = None  # see deaf
@@ -87,7 +88,7 @@ class AlarmEngine:
         rs = self._room(room)
         out: list[AlarmChange] = []
         if tracks:
-            self.last_seen = (room, t)
+            self.last_seen, self.unseen_since_start = (room, t), False
             if self.inactivity_alarm:
                 out.append(self._close(self.inactivity_alarm, t, "resolved", f"somebody seen in {room}"))
         for tr in tracks:
@@ -123,6 +124,18 @@ class AlarmEngine:
         Without this call (a replay, a test) a camera counts as silent only after it has reported once.
         """
         self.cameras_expected_since = since
+
+    def watch_from_start(self, t: float) -> None:
+        """The service starts at ``t``: inactivity is counted from now as if somebody had just been seen.
+
+        Someone who lies still from before a restart (a power cut, an update) is in every camera's
+        first background: no track will ever show them. Without this the inactivity rule would
+        wait for a first sighting that never comes; with it, nobody seen for the rule's daytime
+        hours since the start raises the alert (in the site's first room, which the reason names
+        as a guess). A replay or a test that does not call it keeps "not before anybody was seen".
+        """
+        if self.last_seen is None and self.rooms:
+            self.last_seen, self.unseen_since_start = (next(iter(self.rooms)), t), True
 
     def deaf(self, t: float) -> None:
         """The service hears nothing on the bus at ``t`` (no router): a camera's silence counts only
@@ -427,7 +440,9 @@ class AlarmEngine:
         room, seen = self.last_seen
         if self.daytime.seconds_within(seen, t) < rule.hours * 3600:
             return []
-        a = self._new("inactivity", room, t, "confirmed", seen, f"nobody seen for {rule.hours:g} daytime hours (last in {room})")
+        where = ("since the system started (someone still since before then is not seen)" if self.unseen_since_start
+                 else f"(last in {room})")
+        a = self._new("inactivity", room, t, "confirmed", seen, f"nobody seen for {rule.hours:g} daytime hours {where}")
         self.inactivity_alarm = a.alarm_id
         return [a.snapshot(t)]
 
@@ -477,7 +492,7 @@ class AlarmEngine:
         if a.kind == "inactivity":
             self.inactivity_alarm = None
             if handled:
-                self.last_seen = None  # armed again when somebody is seen
+                self.last_seen, self.unseen_since_start = None, False  # armed again when somebody is seen
         elif a.kind == "camera_offline":
             cw = self.cameras.get((a.room, a.camera))
             if cw is not None:

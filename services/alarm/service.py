@@ -102,6 +102,7 @@ class AlarmService(Service):
 
     def start_workers(self) -> None:
         self.engine.expect_camera_reports(self.clock())
+        self.engine.watch_from_start(self.clock())
         self.spawn(self._ticker, "tick", heartbeat=True)
         self.spawn(self._beater, "heartbeat", heartbeat=True, stall_s=self.heartbeat.timeout_s + 10.0)
 

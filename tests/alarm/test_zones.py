@@ -180,3 +180,20 @@ def test_restored_camera_and_inactivity_alerts_are_resolved_by_what_resolves_the
     assert [c.state for c in second.camera_state("living", "cam1", t0 + 5 * 3600 + 1, "online")] == ["resolved"]
     back = run(second, stream([Person(3, MID, [(0.0, LYING)])], until=0.1), t0=t0 + 5 * 3600 + 2)
     assert [(c.kind, c.state) for c in back] == [("inactivity", "resolved")]
+
+
+def test_after_a_start_with_nobody_ever_seen_inactivity_counts_from_the_start(engine):
+    """Someone lying still from before a restart is in every camera's first background and is never
+    tracked: the service counts inactivity from its start, so 4 daytime hours later somebody is
+    told; anybody seen meanwhile makes it the ordinary rule again."""
+    start = at(2026, 12, 14, 9, 0)
+    engine.watch_from_start(start)
+    assert engine.tick(at(2026, 12, 14, 12, 59)) == []
+    [alert] = engine.tick(at(2026, 12, 14, 13, 1))
+    assert (alert.kind, alert.state, alert.room) == ("inactivity", "confirmed", "living")
+    assert "since the system started" in alert.reason and alert.started == start
+    back = run(engine, stream([Person(2, MID, [(0.0, STANDING)])], until=0.2), room="bedroom", t0=at(2026, 12, 14, 14, 0))
+    assert [(c.kind, c.state) for c in back] == [("inactivity", "resolved")]
+    engine.watch_from_start(at(2026, 12, 14, 15, 0))  # somebody was seen: the start is no sighting
+    [again] = engine.tick(at(2026, 12, 14, 18, 1))
+    assert "last in bedroom" in again.reason

@@ -17,33 +17,41 @@ def _tracker():
     return RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
 
 
-def _frames(tracker, point, ghost_in, moving_in=()):
-    """Masks of every camera: motion only round ``point`` in ``moving_in``, and a healed ghost box
-    round it in the cameras ``ghost_in``."""
+def _frames(tracker, point, ghost_in, moving_in=(), moving_at=None):
+    """Masks of every camera: motion only round ``moving_at`` (default ``point``) in the cameras
+    ``moving_in``, and a healed ghost box round ``point`` in the cameras ``ghost_in``."""
     out = {}
     for c, cid in enumerate(tracker.rig.ids):
         w, h = (int(v) for v in tracker.rig.size[c])
         u, v = np.rint(tracker.rig.project_image(c, np.asarray([point]))[0]).astype(int)
+        mu, mv = np.rint(tracker.rig.project_image(c, np.asarray([point if moving_at is None else moving_at]))[0]).astype(int)
         motion = np.zeros((h, w), bool)
         if c in moving_in:
-            motion[max(0, v - 12):v + 12, max(0, u - 6):u + 6] = True
+            motion[max(0, mv - 12):mv + 12, max(0, mu - 6):mu + 6] = True
         ghosts = [(max(0, u - 15), max(0, v - 30), min(w, u + 15), min(h, v + 30))] if c in ghost_in else []
         out[cid] = MaskFrame(cid, 0.0, 1, motion, np.zeros((6, 8, HIST_LEN), np.uint16), ghosts=ghosts)
     return out
 
 
-@pytest.mark.parametrize("case", ["on a ghost", "walked", "moving", "one view"])
-def test_a_race_that_has_not_walked_dies_with_the_ghost_healed_under_it(case):
+@pytest.mark.parametrize("case", ["on a ghost", "walked on the spot", "travelled", "moving", "someone beside", "one view"])
+def test_a_race_that_has_not_walked_anywhere_dies_with_the_ghost_healed_under_it(case):
+    """Dies: on the ghost, however fast it moved at birth (walked, not travelled).  Lives: a race
+    that walked somewhere, one with motion left where it is, one with an individual on someone
+    beside it (a person getting up next to the ghost of where they lay), and one whose ghost
+    healed in a single view (no 3D evidence)."""
     tracker = _tracker()
-    point = np.array([2.0, 2.0, 0.8])
-    info = tracker.races.found(np.tile(point, (5, 1)), 0.0, tracker.rng, tracker.sigma)
+    point, beside = np.array([2.0, 2.0, 0.8]), np.array([2.0, 2.45, 0.8])
+    seeds = np.array([point] * 3 + [beside] * 2) if case == "someone beside" else np.tile(point, (5, 1))
+    info = tracker.races.found(seeds, 0.0, tracker.rng, tracker.sigma)
     info.confirmed = True
-    info.walked = case == "walked"
+    info.walked = case in ("walked on the spot", "travelled")
+    info.travelled = case == "travelled"
     cams = range(len(tracker.rig.ids))
     ghost_in = [0] if case == "one view" else list(cams)
-    out = tracker.step(1.0, _frames(tracker, point, ghost_in, moving_in=cams if case == "moving" else ()))
+    moving_in = cams if case in ("moving", "someone beside") else ()
+    out = tracker.step(1.0, _frames(tracker, point, ghost_in, moving_in, beside if case == "someone beside" else None))
     alive = info.id in [r.id for r in tracker.races.info]
-    if case == "on a ghost":
+    if case in ("on a ghost", "walked on the spot"):
         assert not alive and [tr.id for tr in out.lost] == [info.id]  # reported lost, like any death
     else:
         assert alive and not out.lost
