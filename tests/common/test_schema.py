@@ -62,3 +62,20 @@ def test_track_and_alarm_messages_validate_content():
     assert "still" not in where_only.to_dict() and not where_only.still  # a race that walked: the default
     with pytest.raises(DecodeError, match="still must be true or false, got 'yes'"):
         decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "still": "yes"}])))
+    went = ColourModel(6, [(0, 10, 50, 255, 50, 255)], {}, {}, travelled=True)  # walked somewhere: capture looks for its ghosts
+    assert decode(encode(ColourModels(room="r", races=[went.to_dict()]))).models() == [went]
+    assert "travelled" not in still.to_dict()
+    with pytest.raises(DecodeError, match="travelled"):
+        decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "travelled": 1}])))
+
+
+def test_the_ghosts_capture_healed_travel_as_boxes_and_bad_boxes_are_named():
+    motion = np.zeros((240, 320), bool)
+    frame = MaskFrame("cam1", 1.0, 3, motion, np.zeros((6, 8, HIST_LEN), np.uint16), ghosts=[(140, 100, 170, 140)])
+    back = decode(encode(Masks.from_frame(frame, room="living")), Masks).to_frame()
+    assert back.ghosts == [(140, 100, 170, 140)]
+    for bad in ([[140, 100, 120, 140]], [[0, 0, 321, 10]], [[1, 2, 3]]):
+        msg = Masks.from_frame(frame, room="living")
+        msg.ghosts = bad
+        with pytest.raises(DecodeError, match=r"ghosts\[0\] must be \[x0, y0, x1, y1\]"):
+            decode(encode(msg), Masks)
