@@ -199,7 +199,7 @@ class BodyModel:
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
-            if info.walked and not info.travelled:
+            if info.walked and not info.travelled and info.walk_from is not None:  # walked by a merge: travelled came with it
                 # a walk goes somewhere: a race converging on a still blob (a ghost) moves fast at birth, but not far
                 step = races.position[r, :2] - info.walk_from
                 info.travelled = float(step @ step) >= p.travelled_m ** 2
