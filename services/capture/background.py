@@ -74,6 +74,7 @@ LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
 ARRIVAL_EDGE_RATIO = 1.0  # someone came and stood still there (or stands there) when its outline is this much more an edge of the frame than of it
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
 COLOUR_RING_PX = 4  # colour ghosts: the room around a blob is this wide a ring of it
+MAX_GHOST_BOXES = 32  # at most this many healed blobs are reported per frame (the largest)
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each direction
 LIGHT_EVERY_S = 0.5  # and again this often
@@ -320,7 +321,7 @@ class PaperBackground(MotionDetector):
             self._update(raw, t, mask, frame_moving, protect)  # the room as it is lit now: the background follows the light
             updated = True
         elif (self.p.ghost_s > 0 or self.p.ghost_edge_ratio > 0 or self._learned_ghosts is not None
-              or self._absorbed is not None) and t >= self._next_ghost_check:
+              or self._absorbed is not None or (colours and self.p.colour_ghost_ratio > 0)) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             changed = self._restore_absorbed(image, t)
             if self._absorb_ghosts(image, t, mask, protect, tracked, settled, colours) or changed:
@@ -404,9 +405,10 @@ class PaperBackground(MotionDetector):
         ghosts |= self._colour_ghosts(image, t, mask, colours)
         if not (still.any() or ghosts.any()):
             return False
-        if ghosts.any():  # told to the tracker: a race that stood on them stood on no one
+        if ghosts.any():  # told to the tracker (the largest few): a race that stood on them stood on no one
             n, _, stats, _ = cv2.connectedComponentsWithStats(ghosts.view(np.uint8), connectivity=8)
-            self._healed = [(int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in stats[1:]]
+            largest = stats[1:][np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable")[:MAX_GHOST_BOXES]]
+            self._healed = [(int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in largest]
         bg = self.background.copy()
         self._remember(still & ~ghosts, bg)
         if ghosts.any() and self._absorbed is not None:  # what a ghost showed is no one's earlier background
@@ -446,11 +448,12 @@ class PaperBackground(MotionDetector):
         floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
         (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match the model
         of a race that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels
-        and its ring of room match any such race's, and less than half of which lies where that race's person
-        is now, is a ghost, under any race.  A person standing in front of it shows their colours
-        in the frame; a room of their colours shows them around it too; and a still part of
-        someone in front of something of their colour (their legs before a sofa of their shirt's
-        green) is where they are.
+        and its ring of room match any such race's, and less than half of which lies in the person
+        box of any of them, is a ghost, under any race.  A person standing in front of it shows
+        their colours in the frame; a room of their colours shows them around it too; and where a
+        person who went somewhere is, a still blob is them, whatever the background holds (bob's
+        legs before a sofa of his shirt's green; someone lying on a dark rug the colour of a
+        visitor's trousers).
         """
         if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
             return np.zeros(mask.shape, bool)
@@ -463,16 +466,15 @@ class PaperBackground(MotionDetector):
         ring[mask.view(bool)] = 0  # the room around each blob, not what moves nor other blobs
         area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
         around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
-        in_frame = np.zeros(mask.shape, bool)
-        held = []  # per race that went: the share of each blob's background in its colours, and of the blob where it is
+        in_frame, held = np.zeros(mask.shape, bool), np.zeros(n)
+        there = np.zeros(n)  # the largest share of each blob inside one of those people's boxes
         for boxes, where in colours:  # at most max_races models
             in_frame |= apply_boxes(frame_hsv, boxes)
-            there = np.zeros(n) if where is None else np.bincount(labels[where], minlength=n) / area
-            held.append((np.bincount(labels[apply_boxes(bg_hsv, boxes)], minlength=n) / area, there))
+            held = np.maximum(held, np.bincount(labels[apply_boxes(bg_hsv, boxes)], minlength=n) / area)
+            if where is not None:
+                there = np.maximum(there, np.bincount(labels[where], minlength=n) / area)
         shown = np.maximum(np.bincount(labels[in_frame], minlength=n) / area, np.bincount(ring[in_frame], minlength=n) / around)
-        wins = np.zeros(n, bool)
-        for bg, there in held:
-            wins |= (bg >= self.p.colour_ghost_share) & (bg >= self.p.colour_ghost_ratio * shown) & (there < 0.5)
+        wins = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * shown) & (there < 0.5)
         wins &= area >= GHOST_MIN_OUTLINE_PX
         wins[0] = False
         return wins[labels]

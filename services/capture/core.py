@@ -115,9 +115,9 @@ class CaptureCore:
             self._tracked = self._tracked_area(models, motion.mask.shape)
             if self.params.ghost_edge_ratio > 0:  # only outline ghosts ask where the races that walked are
                 self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
-            if self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
-                went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
-                self._went = [(m.boxes, self._tracked_area([m], motion.mask.shape)) for m in went] or None
+        if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
+            went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
+            self._went = [(m.boxes, self._tracked_area([m], motion.mask.shape)) for m in went] or None
         if greyscale:
             return out
         idx = np.flatnonzero(motion.mask)

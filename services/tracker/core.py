@@ -278,40 +278,50 @@ class TrackerCore:
     def _ghost_deaths(self, t: float) -> list[Track]:
         """Races that stood on ghosts die with them.
 
-        Capture reports the blobs it healed as ghosts (what its background held of someone who
-        has gone: ``MaskFrame.ghosts``).  A race born there learned the room's colours (the
-        armchair the ghost sat in) and would live on them and on what is left of the ghost,
-        sinking as that goes.  One that has not walked anywhere (``travelled``: a race that did
-        is a person, and what heals near it is not them), whose position fell in a healed blob
-        with no motion left there (under ``still_motion``: the blob was its motion) in
-        ``min_views`` cameras (of those online) within ``ghost_window_s``, dies, reported as lost
-        like any death; unless one of its individuals is on someone (motion fitness over
-        ``birth_threshold`` in these masks, all views together): a person getting up beside the
-        ghost of where they lay, whom the race will follow.
+        Capture reports the boxes of the blobs it healed as ghosts (what its background held of
+        someone who has gone: ``MaskFrame.ghosts``).  A race born there learned the room's colours
+        (the armchair the ghost sat in) and would live on them and on what is left of the ghost,
+        sinking as that goes.  One that has not walked anywhere (``travelled``: a race that did is
+        a person, and what heals near it is not them), whose position fell in such a box, with
+        motion there within ``ghost_window_s`` before and none now (under ``still_motion``: the
+        blob was its motion; a still person carried by colour has had none for longer), in
+        ``min_views`` of the cameras online within ``ghost_window_s``, dies, reported as lost like any death; unless
+        one of its individuals is on someone (motion fitness over ``birth_threshold`` in these
+        masks, all views together: a person getting up beside the ghost of where they lay, whom
+        the race goes on to follow).  Not while masks are unreliable (a lighting change, a camera
+        learning its background): nobody dies then.
         """
         races, p = self.races, self.p
         if p.ghost_window_s <= 0 or not len(races):
             return []
-        reported = any(f is not None and f.ghosts for f in self.frames)
-        if not reported and not any(r.ghost_seen for r in races.info):
-            return []
         R, M = len(races), races.size
-        pts = np.concatenate([races.position, races.pop.reshape(-1, 3)])
+        reported = any(f is not None and f.ghosts for f in self.frames)
+        watched = reported or any(r.ghost_seen for r in races.info)
+        pts = np.concatenate([races.position, races.pop.reshape(-1, 3)]) if watched else races.position
         scores = self.fitness.evaluate(pts)  # motion only, in these masks
+        moving = scores.p_mov[:, :R] >= p.still_motion  # (C, R) motion at each race's position now
+        for r, info in enumerate(races.info):
+            if info.moved_t is None:
+                info.moved_t = np.full(len(moving), -np.inf)
+            info.moved_t[moving[:, r]] = t
         for c, f in enumerate(self.frames):
             if f is None or not f.ghosts:
                 continue
             boxes = np.asarray(f.ghosts, float)  # (G, 4) x0, y0, x1, y1
             uv = self.rig.project_image(c, races.position)  # (R, 2)
             inside = ((uv[:, None] >= boxes[None, :, :2]) & (uv[:, None] < boxes[None, :, 2:])).all(axis=2).any(axis=1)
-            for r in np.flatnonzero(inside & (scores.p_mov[c, :R] < p.still_motion)):
-                races.info[r].ghost_seen[c] = t
+            for r in np.flatnonzero(inside & ~moving[c]):
+                if t - races.info[r].moved_t[c] <= p.ghost_window_s:
+                    races.info[r].ghost_seen[c] = t
+        if not watched or self._hold:
+            return []
         someone = (self.fitness.explorer_fitness(scores, slice(R, None)).reshape(R, M) >= p.birth_threshold).any(axis=1)
-        need = max(1, min(p.min_views, int(self.fitness.active.sum())))
+        active = self.fitness.active
+        need = max(1, min(p.min_views, int(active.sum())))
         keep = np.ones(R, bool)
         for r, info in enumerate(races.info):
             info.ghost_seen = {c: s for c, s in info.ghost_seen.items() if t - s <= p.ghost_window_s}
-            keep[r] = info.travelled or len(info.ghost_seen) < need or someone[r]
+            keep[r] = info.travelled or sum(bool(active[c]) for c in info.ghost_seen) < need or someone[r]
         if keep.all():
             return []
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max()) if races.fit.size else 0.0)

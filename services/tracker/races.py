@@ -50,6 +50,7 @@ class RaceInfo:
     travelled: bool = False  # ... and got body.travelled_m from where it began to: it went somewhere
     walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
     ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
+    moved_t: np.ndarray | None = None  # (C,) when each camera last had motion at the race's position
 
     @property
     def lying(self) -> bool:

@@ -7,6 +7,7 @@ turns them into per-race colour masks).
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -27,6 +28,7 @@ log = logging.getLogger(__name__)
 class TrackerService(Service):
     name = "tracker"
     stale_s = 1.0
+    max_pending_ghosts = 64  # ghost boxes kept per camera between two steps (the newest)
 
     def __init__(self, site: Site, room_id: str, host: str | None = None, port: int | None = None, **kw):
         room = site.room(room_id)
@@ -36,6 +38,9 @@ class TrackerService(Service):
         self.core = TrackerCore(room, {c.id: site.camera_model(room_id, c.id) for c in room.cameras}, room.tracker)
         self.rate = max(c.fps for c in room.cameras)
         self._latest: dict[str, tuple[float, MaskFrame]] = {}  # camera -> (arrival monotonic, frame)
+        # camera -> the ghost boxes of the masks that arrived since the last step: a frame replaced
+        # before a step would take its ghosts with it, and the race on them would live on
+        self._ghosts: dict[str, list[tuple[int, int, int, int]]] = {}
         self._camera_state: dict[str, str] = {}
         self._new = threading.Event()
         self._lock = threading.Lock()
@@ -71,6 +76,9 @@ class TrackerService(Service):
             log.warning("tracker %s: masks from %s cannot be unpacked: %s", self.room.id, msg.camera, exc)
             return
         with self._lock:
+            pending = self._ghosts.setdefault(msg.camera, [])
+            pending.extend(frame.ghosts)
+            del pending[:-self.max_pending_ghosts]
             self._latest[msg.camera] = (time.monotonic(), frame)
         self._new.set()
 
@@ -83,10 +91,15 @@ class TrackerService(Service):
         self.spawn(self._run, "tracker", heartbeat=True)
 
     def _current(self) -> dict[str, MaskFrame | None]:
+        """The latest masks of each camera (None: stale), each carrying the ghosts healed since the
+        last step, once: a step that reuses a frame gets none."""
         now = time.monotonic()
         with self._lock:
-            return {cid: (f if now - arrived <= self.stale_s else None)
-                    for cid, (arrived, f) in self._latest.items()}
+            out: dict[str, MaskFrame | None] = {}
+            for cid, (arrived, f) in self._latest.items():
+                ghosts = self._ghosts.pop(cid, [])
+                out[cid] = dataclasses.replace(f, ghosts=ghosts) if now - arrived <= self.stale_s else None
+            return out
 
     def _run(self) -> None:
         period = 1.0 / self.rate

@@ -266,3 +266,16 @@ def test_after_all_that_a_valid_message_of_each_kind_is_still_handled(handlers):
     assert handlers.tracker._latest["cam1"][1].motion.sum() == 50 * 40
     assert handlers.capture.models and handlers.capture.models[0].race == 1
     assert "fall-living-1" in handlers.notify.core.cases
+
+
+def test_the_ghosts_a_camera_reports_reach_the_tracker_once_though_newer_masks_replace_theirs(handlers):
+    """The tracker steps on the newest masks of each camera; a masks message that carried healed
+    ghosts and was replaced before a step would take them along, and the race on them would live
+    on. Each step gets the ghosts that arrived since the last one, once."""
+    tracker, key = handlers.tracker, keys.masks(SITE, "living", "cam1")
+    motion = np.zeros((H, W), bool)
+    for ghosts in ([[10, 20, 40, 80]], [], [[100, 100, 120, 140]]):
+        tracker._on_masks(key, decode(encode(Masks(room="living", camera="cam1", width=W, height=H, motion=pack_masks(motion),
+                                                  ghosts=ghosts))))
+    assert tracker._current()["cam1"].ghosts == [(10, 20, 40, 80), (100, 100, 120, 140)]
+    assert tracker._current()["cam1"].ghosts == []  # the same masks again: no ghost twice

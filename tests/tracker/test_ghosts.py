@@ -1,6 +1,8 @@
 """A race that stood on a ghost dies with it (TrackerCore._ghost_deaths): capture reports the blobs
 it healed as ghosts; a race that has not walked, with no motion left where it stands, in min_views
 cameras, is no one."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -18,27 +20,31 @@ def _tracker():
 
 
 def _frames(tracker, point, ghost_in, moving_in=(), moving_at=None):
-    """Masks of every camera: motion only round ``moving_at`` (default ``point``) in the cameras
-    ``moving_in``, and a healed ghost box round ``point`` in the cameras ``ghost_in``."""
+    """Masks of every camera: motion only round the points ``moving_at`` (default ``[point]``) in
+    the cameras ``moving_in``, and a healed ghost box round ``point`` in the cameras ``ghost_in``."""
     out = {}
     for c, cid in enumerate(tracker.rig.ids):
         w, h = (int(v) for v in tracker.rig.size[c])
         u, v = np.rint(tracker.rig.project_image(c, np.asarray([point]))[0]).astype(int)
-        mu, mv = np.rint(tracker.rig.project_image(c, np.asarray([point if moving_at is None else moving_at]))[0]).astype(int)
         motion = np.zeros((h, w), bool)
         if c in moving_in:
-            motion[max(0, mv - 12):mv + 12, max(0, mu - 6):mu + 6] = True
+            for mu, mv in np.rint(tracker.rig.project_image(c, np.asarray([point] if moving_at is None else moving_at))).astype(int):
+                motion[max(0, mv - 12):mv + 12, max(0, mu - 6):mu + 6] = True
         ghosts = [(max(0, u - 15), max(0, v - 30), min(w, u + 15), min(h, v + 30))] if c in ghost_in else []
         out[cid] = MaskFrame(cid, 0.0, 1, motion, np.zeros((6, 8, HIST_LEN), np.uint16), ghosts=ghosts)
     return out
 
 
-@pytest.mark.parametrize("case", ["on a ghost", "walked on the spot", "travelled", "moving", "someone beside", "one view"])
+@pytest.mark.parametrize("case", ["on a ghost", "walked on the spot", "travelled", "still before", "moving", "someone beside",
+                                  "one view", "lighting change"])
 def test_a_race_that_has_not_walked_anywhere_dies_with_the_ghost_healed_under_it(case):
-    """Dies: on the ghost, however fast it moved at birth (walked, not travelled).  Lives: a race
-    that walked somewhere, one with motion left where it is, one with an individual on someone
-    beside it (a person getting up next to the ghost of where they lay), and one whose ghost
-    healed in a single view (no 3D evidence)."""
+    """A race stands on a blob (motion at its position in every view); then capture heals it as a
+    ghost and reports its box.  Dies: on the ghost, however fast it moved at birth (walked, not
+    travelled).  Lives: a race that walked somewhere; one that had no motion there before (a
+    still person carried by colour); one with motion left where it is; one with an individual on
+    someone beside it (a person getting up next to the ghost of where they lay); one whose ghost
+    healed in a single view (no 3D evidence); and any while a lighting change makes the masks
+    unreliable."""
     tracker = _tracker()
     point, beside = np.array([2.0, 2.0, 0.8]), np.array([2.0, 2.45, 0.8])
     seeds = np.array([point] * 3 + [beside] * 2) if case == "someone beside" else np.tile(point, (5, 1))
@@ -47,9 +53,15 @@ def test_a_race_that_has_not_walked_anywhere_dies_with_the_ghost_healed_under_it
     info.walked = case in ("walked on the spot", "travelled")
     info.travelled = case == "travelled"
     cams = range(len(tracker.rig.ids))
+    before = tracker.step(1.0, _frames(tracker, point, [], moving_in=() if case == "still before" else cams,
+                                       moving_at=[point, beside] if case == "someone beside" else None))
+    assert not before.lost
     ghost_in = [0] if case == "one view" else list(cams)
     moving_in = cams if case in ("moving", "someone beside") else ()
-    out = tracker.step(1.0, _frames(tracker, point, ghost_in, moving_in, beside if case == "someone beside" else None))
+    frames = _frames(tracker, point, ghost_in, moving_in, [beside] if case == "someone beside" else None)
+    if case == "lighting change":
+        frames = {c: dataclasses.replace(f, lighting_change=(c == tracker.rig.ids[0])) for c, f in frames.items()}
+    out = tracker.step(1.1, frames)
     alive = info.id in [r.id for r in tracker.races.info]
     if case in ("on a ghost", "walked on the spot"):
         assert not alive and [tr.id for tr in out.lost] == [info.id]  # reported lost, like any death

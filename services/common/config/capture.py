@@ -55,6 +55,6 @@ class CaptureParams(Model):
         0.2, ge=0.0, le=1.0, description="Colour ghosts: a still motion blob (as for outline ghosts) at least this share of whose background pixels match the colour model of a race that walked somewhere (the tracker's colour models say travelled: a person, tracked elsewhere now) ..."
     )
     colour_ghost_ratio: float = Field(
-        3.0, ge=0.0, description="... and this many times more than its pixels in the frame do, and than the room around it in the frame does (both in the colours of any such race), with less than half of it inside that race's person box, is a ghost of that person (what the background holds of them where they are no longer) and is absorbed at once, under any race. Someone standing there shows their colours in the frame and stays. 0: off."
+        3.0, ge=0.0, description="... and this many times more than its pixels in the frame do, and than the room around it in the frame does (both in the colours of any such race), with less than half of it inside the person box of any such race, is a ghost of that person (what the background holds of them where they are no longer) and is absorbed at once, under any race. Someone standing there shows their colours in the frame and stays. 0: off."
     )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")

@@ -36,7 +36,7 @@ class TrackerParams(Model):
     lying_merge_radius_m: float = Field(1.2, gt=0.0, description="Two lying races (top under body.lying_top_m) closer than this (x-y) merge: one body on the floor.")
     merge_after_s: float = Field(1.0, ge=0.0, description="Races closer than merge_radius_m for this long merge (people crossing stay apart).")
     max_races: int = Field(8, ge=1, description="At most this many tracking races in a room.")
-    ghost_window_s: float = Field(2.0, ge=0.0, description="A race that has not walked anywhere (body.travelled_m) dies when capture healed a ghost blob under it in min_views cameras within this long: it stood on what the background held of someone gone. 0: off.")
+    ghost_window_s: float = Field(2.0, ge=0.0, description="A race that has not walked anywhere (body.travelled_m) dies when capture healed a ghost blob under it, where it had motion within this long before and has none now, in min_views cameras within this long: it stood on what the background held of someone gone. 0: off.")
     iterations_per_frame: int = Field(1, ge=1, description="Iterations of the evolutive algorithm per set of masks.")
     body: BodyParams = Field(default_factory=BodyParams, description="Where the published point sits and in what posture (the body model, services/tracker/body.py).")
     seed: int | None = Field(None, description="Random seed (None: from the OS).")
