@@ -75,6 +75,7 @@ ARRIVAL_EDGE_RATIO = 1.0  # someone came and stood still there (or stands there)
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it
 COLOUR_RING_PX = 4  # colour ghosts: the room around a blob is this wide a ring of it
 MAX_GHOST_BOXES = 32  # at most this many healed blobs are reported per frame (the largest)
+COLOUR_GHOST_MAX_INSIDE = 0.5  # colour ghosts: a still blob this much inside the box of someone who went is them
 LIBRARY_MATCH = 0.8  # share of the pixels a stored background must predict (after gain) to be used
 LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each direction
 LIGHT_EVERY_S = 0.5  # and again this often
@@ -462,7 +463,8 @@ class PaperBackground(MotionDetector):
         if n <= 1:
             return np.zeros(mask.shape, bool)
         bg_hsv, frame_hsv = to_hsv(self.background), to_hsv(image)
-        ring = cv2.dilate(labels.astype(np.uint16), _KERNEL, iterations=COLOUR_RING_PX)
+        # float32 holds every label exactly (uint16 would wrap past 65535 blobs at a large resolution)
+        ring = cv2.dilate(labels.astype(np.float32), _KERNEL, iterations=COLOUR_RING_PX).astype(np.int32)
         ring[mask.view(bool)] = 0  # the room around each blob, not what moves nor other blobs
         area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
         around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
@@ -474,7 +476,7 @@ class PaperBackground(MotionDetector):
             if where is not None:
                 there = np.maximum(there, np.bincount(labels[where], minlength=n) / area)
         shown = np.maximum(np.bincount(labels[in_frame], minlength=n) / area, np.bincount(ring[in_frame], minlength=n) / around)
-        wins = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * shown) & (there < 0.5)
+        wins = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * shown) & (there < COLOUR_GHOST_MAX_INSIDE)
         wins &= area >= GHOST_MIN_OUTLINE_PX
         wins[0] = False
         return wins[labels]

@@ -271,9 +271,13 @@ class TrackerCore:
             r.low_since is None or t - r.low_since < (p.death_after_s if r.confirmed else p.confirm_s)
             for r in races.info
         ])
+        return self._remove(t, keep)
+
+    def _remove(self, t: float, keep: np.ndarray) -> list[Track]:
+        """Remove the races where ``keep`` is False; the confirmed ones, as tracks with their last state."""
+        races = self.races
         last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
-        gone = races.remove(keep)
-        return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
+        return [self._track(r, t, *last[r.id]) for r in races.remove(keep) if r.confirmed]
 
     def _ghost_deaths(self, t: float) -> list[Track]:
         """Races that stood on ghosts die with them.
@@ -322,12 +326,7 @@ class TrackerCore:
         for r, info in enumerate(races.info):
             info.ghost_seen = {c: s for c, s in info.ghost_seen.items() if t - s <= p.ghost_window_s}
             keep[r] = info.travelled or sum(bool(active[c]) for c in info.ghost_seen) < need or someone[r]
-        if keep.all():
-            return []
-        last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max()) if races.fit.size else 0.0)
-                for i, r in enumerate(races.info) if not keep[i]}
-        gone = races.remove(keep)
-        return [self._track(r, t, *last[r.id]) for r in gone if r.confirmed]
+        return [] if keep.all() else self._remove(t, keep)
 
     def _merge(self, t: float) -> list[Track]:
         """Two races on one person merge once they stay close for a while; the one with the lower
@@ -365,7 +364,6 @@ class TrackerCore:
                 seen.add(into[gone])
                 into[gone] = into[into[gone]]
         keep = np.array([r.id not in into for r in races.info])
-        last = {r.id: (races.position[i], races.velocity[i], float(races.fit[i].max())) for i, r in enumerate(races.info) if not keep[i]}
         by_id = {r.id: r for r in races.info}
         for g, st in into.items():  # what tells the head end of a lying body goes on with it, and that it walked
             by_id[st].walked |= by_id[g].walked
@@ -374,14 +372,10 @@ class TrackerCore:
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:
                         setattr(by_id[st], name, getattr(by_id[g], name))
-        gone = races.remove(keep)
+        out = self._remove(t, keep)
         self._close_since = {k: v for k, v in self._close_since.items() if not (set(k) & set(into))}
-        out = []
-        for r in gone:
-            if r.confirmed:
-                tr = self._track(r, t, *last[r.id])
-                tr.merged_into = into[r.id]
-                out.append(tr)
+        for tr in out:
+            tr.merged_into = into[tr.id]
         return out
 
     def _claims(self) -> tuple[np.ndarray, np.ndarray] | None:
