@@ -167,11 +167,11 @@ class BodyModel:
         """Probe and set the posture of the first ``count`` races (those this step's fitness saw)
         at time ``t``, ``dt`` after the previous set of masks."""
         p, races = self.p, self.races
-        tops = self._probe_tops()
+        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
+        tops = self._reach_tops(self._probe_tops(), speed)
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
-        speed = np.linalg.norm(races.velocity[:, :2], axis=1)
         centres, stooped = self._probe_centres(heights, speed) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         bodies = self._probe_lying(t, heights, speed) if p.centre_probe else {}
         held = set()
@@ -391,8 +391,32 @@ class BodyModel:
                 break
         return out
 
-    def _probe_tops(self, xy: np.ndarray | None = None) -> np.ndarray:
-        """Height of the top of each race's person, probed along a vertical column at its x-y.
+    def _reach_tops(self, tops: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """``tops`` (R,), each race's column top, raised to the top of its person's hull round it
+        for the races standing or sitting still (slow, top over ``lying_top_m``, no body lying down):
+        the highest column on the rings of ``top_reach_m`` that is nearer this race than any
+        other, where it is ``top_missed_m`` over the race's own (see ``BodyParams.top_missed_m``)."""
+        races, p = self.races, self.p
+        probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed)
+                               & np.array([info.body is None for info in races.info], bool))
+        if not len(probe) or not p.top_reach_m:
+            return tops
+        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+        ring = np.concatenate([np.column_stack([np.cos(a), np.sin(a)]) * r for r in p.top_reach_m])  # (Q, 2)
+        xy = races.position[:, None, :2] + ring[None]  # (R, Q, 2)
+        near = self._probe_tops(xy[probe], probe)  # (P, Q)
+        pos = races.position[:, :2]
+        d = ((xy[probe, :, None] - pos[None, None]) ** 2).sum(axis=-1)  # (P, Q, R)
+        own = d[np.arange(len(probe)), :, probe]  # (P, Q)
+        d[np.arange(len(probe)), :, probe] = np.inf
+        near = np.where(own <= d.min(axis=2), near, -np.inf).max(axis=1)
+        out = tops.copy()
+        out[probe] = np.where(near >= tops[probe] + p.top_missed_m, near, tops[probe])
+        return out
+
+    def _probe_tops(self, xy: np.ndarray | None = None, which: np.ndarray | None = None) -> np.ndarray:
+        """Height of the top of each race's person, probed along a vertical column at its x-y
+        (``xy`` (R, 2); or (P, Q, 2): Q columns for each of the races ``which``, giving (P, Q)).
 
         The column is evaluated with the race's own fitness (motion + its colour) and with motion
         alone; the top is where support ends, going up from the race's mean height.  The paper's race position
@@ -400,14 +424,19 @@ class BodyModel:
         top tells upright from lying.
         """
         races, p = self.races, self.p
-        R = len(races)
+        which = np.arange(len(races)) if which is None else which
+        xy = races.position[:, :2] if xy is None else xy
+        shape = xy.shape[:-1]
+        xy = xy.reshape(len(which), -1, 2)
+        Q = xy.shape[1]
+        R = len(which) * Q  # columns
         step = p.probe_step_m
         z = np.arange(0.0, self.height + 1e-9, step)
         K = len(z)
         pts = np.empty((R, K, 3))
-        pts[:, :, :2] = (races.position[:, :2] if xy is None else xy)[:, None, :]
+        pts[:, :, :2] = xy.reshape(R, 2)[:, None, :]
         pts[:, :, 2] = z[None]
-        s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(races.ids, K))
+        s = self.fitness.evaluate(pts.reshape(-1, 3), np.repeat(np.repeat(races.ids[which], Q), K))
         # motion covers the whole moving body (head included), colour only the clothes: the
         # top is where both end (colour alone for a still person)
         per_cam = np.maximum(self.fitness.race_support(s, slice(None)), np.where(s.seen, s.p_mov, 0.0))  # (C, R*K)
@@ -424,7 +453,7 @@ class BodyModel:
             for b in range(1, gap + 2 - a):
                 bridged[:, a:K - b] |= ok[:, :K - a - b] & ok[:, a + b:]
         ok = bridged
-        start = np.clip(np.rint(races.position[:, 2] / step).astype(int), 0, K - 1)
+        start = np.clip(np.rint(np.repeat(races.position[which, 2], Q) / step).astype(int), 0, K - 1)
         above = np.arange(K)[None] >= start[:, None]
         end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
-        return np.maximum(end - 1, start) * step + step / 2
+        return (np.maximum(end - 1, start) * step + step / 2).reshape(shape)

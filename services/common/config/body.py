@@ -30,6 +30,8 @@ class BodyParams(Model):
     # ------------------------------------------------------------------ the top and the stature
     max_height_m: float = Field(2.1, gt=0.5, description="Nobody is taller: the height probe stops here.")
     top_smoothing_s: float = Field(0.25, ge=0.0, description="Time constant of the smoothing of the race's top height (and of a lying body's height).")
+    top_reach_m: tuple[float, ...] = Field((0.15, 0.3), description="The top of someone standing or sitting still is also probed along columns on rings of these radii round the race (8 each) ...")
+    top_missed_m: float = Field(0.2, ge=0.0, description="... and where the highest of them (nearer this race than any other) is this much over the race's own column, it is the person's top: the race sits on a part of them (a seated person's lap, seen by every camera while the chair's back hides their back from some) and its column misses their upper body.")
     top_gap_m: float = Field(0.1, ge=0.0, description="The longest unsupported stretch of the top probe's column that is bridged (the neck, which can fall under the support threshold for a step or two).")
     probe_step_m: float = Field(0.05, gt=0.0, description="Resolution of every probe: the top's column and the centre and lying grids.")
     saturation: float = Field(0.9, gt=0.0, le=1.0, description="A probe point is inside a person's visual hull where the motion fitness reaches this share in every camera that sees it (two at least).")
