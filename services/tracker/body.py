@@ -131,7 +131,8 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float) -> float:
         return max(z if r.body_z is None else min(z, r.body_z), p.min_z_m)
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
-    depth = p.head_to_torso_m if r.stature is None else p.torso_depth_fraction * r.stature
+    # a stature from a few frames is noise (a step as they sat down): the default's depth until they walked
+    depth = p.torso_depth_fraction * r.stature if r.stature is not None and r.walked else p.head_to_torso_m
     return max(r.top - depth, p.torso_fraction * r.top)
 
 
@@ -168,11 +169,11 @@ class BodyModel:
         at time ``t``, ``dt`` after the previous set of masks."""
         p, races = self.p, self.races
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
-        tops = self._reach_tops(self._probe_tops(), speed)
+        tops, at = self._reach_tops(self._probe_tops(), speed)
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
-        centres, stooped = self._probe_centres(heights, speed) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
+        centres, stooped = self._probe_centres(heights, speed, at) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         bodies = self._probe_lying(t, heights, speed) if p.centre_probe else {}
         held = set()
         for r, info in enumerate(races.info[:count]):
@@ -189,11 +190,14 @@ class BodyModel:
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
         for r, info in enumerate(races.info[:count]):
             a = 1.0 if info.top is None or dt <= 0 else min(1.0, dt / max(p.top_smoothing_s, 1e-6))
+            before = info.top
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
-            # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
-            # moving as fast along the body; a top well under the stature learned so far is not a walk)
+            # walking upright: the top is their stature (not sitting down or getting up, the top
+            # moving fast; not lying on a sofa, the race moving as fast along the body; a top well
+            # under the stature learned so far is not a walk)
             upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
-            if speed[r] >= p.walking_speed and upright:
+            level = before is not None and dt > 0 and abs(info.top - before) <= p.stature_top_rate * dt
+            if speed[r] >= p.walking_speed and upright and level:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
@@ -235,8 +239,9 @@ class BodyModel:
         return float(x), float(y), float(published_z(self.p, r, z))
 
     # ------------------------------------------------------------------ probes
-    def _probe_centres(self, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R, 2) x-y centre of each upright, slow race's person (``speed``: the races' x-y speeds; nan where not probed), and (R,)
+    def _probe_centres(self, tops: np.ndarray, speed: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R, 2) x-y centre of each upright, slow race's person (``speed``: the races' x-y speeds; ``at``: where
+        each race's person is, the middle of the grid; nan where not probed), and (R,)
         whether they stoop (their hull's section ``stoop_depth_m`` under the top is a back, not a head).
 
         Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
@@ -259,7 +264,7 @@ class BodyModel:
         grid = np.column_stack([gx.ravel(), gy.ravel()])
         G, L = len(grid), len(p.centre_levels)
         pts = np.empty((len(probe), L, G, 3))
-        pts[..., :2] = races.position[probe, None, None, :2] + grid[None, None]
+        pts[..., :2] = at[probe, None, None] + grid[None, None]
         pts[..., 2] = (np.asarray(p.centre_levels)[None, :] * tops[probe, None])[:, :, None]
         P = len(probe)
         rivals = np.ones((P, R), bool)  # a grid point nearer another race belongs to that one
@@ -391,16 +396,18 @@ class BodyModel:
                 break
         return out
 
-    def _reach_tops(self, tops: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    def _reach_tops(self, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``tops`` (R,), each race's column top, raised to the top of its person's hull round it
         for the races standing or sitting still (slow, top over ``lying_top_m``, no body lying down):
         the highest column on the rings of ``top_reach_m`` that is nearer this race than any
-        other, where it is ``top_missed_m`` over the race's own (see ``BodyParams.top_missed_m``)."""
+        other, where it is ``top_missed_m`` over the race's own (see ``BodyParams.top_missed_m``);
+        and (R, 2) where each race's person is: that column's x-y where it was raised, else the race's."""
         races, p = self.races, self.p
+        at = races.position[:, :2].copy()
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed)
                                & np.array([info.body is None for info in races.info], bool))
         if not len(probe) or not p.top_reach_m:
-            return tops
+            return tops, at
         a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
         ring = np.concatenate([np.column_stack([np.cos(a), np.sin(a)]) * r for r in p.top_reach_m])  # (Q, 2)
         xy = races.position[:, None, :2] + ring[None]  # (R, Q, 2)
@@ -409,10 +416,14 @@ class BodyModel:
         d = ((xy[probe, :, None] - pos[None, None]) ** 2).sum(axis=-1)  # (P, Q, R)
         own = d[np.arange(len(probe)), :, probe]  # (P, Q)
         d[np.arange(len(probe)), :, probe] = np.inf
-        near = np.where(own <= d.min(axis=2), near, -np.inf).max(axis=1)
+        near = np.where(own <= d.min(axis=2), near, -np.inf)
+        best = near.argmax(axis=1)
+        near = near[np.arange(len(probe)), best]
+        raised = near >= tops[probe] + p.top_missed_m
         out = tops.copy()
-        out[probe] = np.where(near >= tops[probe] + p.top_missed_m, near, tops[probe])
-        return out
+        out[probe] = np.where(raised, near, tops[probe])
+        at[probe[raised]] = xy[probe[raised], best[raised]]
+        return out, at
 
     def _probe_tops(self, xy: np.ndarray | None = None, which: np.ndarray | None = None) -> np.ndarray:
         """Height of the top of each race's person, probed along a vertical column at its x-y

@@ -37,6 +37,7 @@ class BodyParams(Model):
     saturation: float = Field(0.9, gt=0.0, le=1.0, description="A probe point is inside a person's visual hull where the motion fitness reaches this share in every camera that sees it (two at least).")
     walking_speed: float = Field(0.3, gt=0.0, description="m/s: a race faster than this is walking (its top is the stature; the centre probe leaves it to the race mean).")
     upright_min_top_m: float = Field(1.0, gt=0.0, description="A top over this is someone upright or sitting up (the stoop probe's and the stature's minimum).")
+    stature_top_rate: float = Field(0.25, gt=0.0, description="m/s: no stature is learned while the (smoothed) top moves faster than this: sitting down or getting up, not a walk (a walk's top moves at 0.1-0.2 m/s).")
     standing_fraction: float = Field(0.85, gt=0.0, le=1.0, description="A race whose top is this fraction of the stature is standing (where they stand is where their feet will be if they fall).")
     default_stature_m: float = Field(1.6, gt=0.5, description="An adult's stature, until the person's own is known.")
     stature_min_samples: int = Field(30, ge=1, description="The lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps).")
