@@ -131,8 +131,9 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float) -> float:
         return max(z if r.body_z is None else min(z, r.body_z), p.min_z_m)
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
-    # a stature from a few frames is noise (a step as they sat down): the default's depth until they walked
-    depth = p.torso_depth_fraction * r.stature if r.stature is not None and r.walked else p.head_to_torso_m
+    # a stature learned without going anywhere is that of a sit-down (the race moved as fast as a walk while the top
+    # sank: 1.1-1.4 m for a 1.75 m man): the default's depth until the race travelled
+    depth = p.torso_depth_fraction * r.stature if r.stature is not None and r.travelled else p.head_to_torso_m
     return max(r.top - depth, p.torso_fraction * r.top)
 
 
@@ -169,7 +170,7 @@ class BodyModel:
         at time ``t``, ``dt`` after the previous set of masks."""
         p, races = self.p, self.races
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
-        tops, at = self._reach_tops(self._probe_tops(), speed)
+        tops, at = self._reach_tops(t, self._probe_tops(), speed)
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
@@ -190,14 +191,11 @@ class BodyModel:
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
         for r, info in enumerate(races.info[:count]):
             a = 1.0 if info.top is None or dt <= 0 else min(1.0, dt / max(p.top_smoothing_s, 1e-6))
-            before = info.top
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
-            # walking upright: the top is their stature (not sitting down or getting up, the top
-            # moving fast; not lying on a sofa, the race moving as fast along the body; a top well
-            # under the stature learned so far is not a walk)
+            # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
+            # moving as fast along the body; a top well under the stature learned so far is not a walk)
             upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
-            level = before is not None and dt > 0 and abs(info.top - before) <= p.stature_top_rate * dt
-            if speed[r] >= p.walking_speed and upright and level:
+            if speed[r] >= p.walking_speed and upright:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
@@ -396,16 +394,21 @@ class BodyModel:
                 break
         return out
 
-    def _reach_tops(self, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _reach_tops(self, t: float, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``tops`` (R,), each race's column top, raised to the top of its person's hull round it
-        for the races standing or sitting still (slow, top over ``lying_top_m``, no body lying down):
-        the highest column on the rings of ``top_reach_m`` that is nearer this race than any
-        other, where it is ``top_missed_m`` over the race's own (see ``BodyParams.top_missed_m``);
-        and (R, 2) where each race's person is: that column's x-y where it was raised, else the race's."""
+        for the races standing or sitting still (slow, top over ``lying_top_m``, no body lying down
+        found in the last ``reach_after_lying_s``): the highest column on the rings of
+        ``top_reach_m`` that is nearer this race than any other, where it is ``top_missed_m`` over
+        the race's own and over ``upright_min_top_m`` (someone sitting up or standing: see
+        ``BodyParams.top_missed_m``); and (R, 2) where each race's person is: that column's x-y
+        where it was raised, else the race's."""
         races, p = self.races, self.p
         at = races.position[:, :2].copy()
-        probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed)
-                               & np.array([info.body is None for info in races.info], bool))
+        # not someone lying (on a sofa the hull's top is a wedge over the body: lifted over lying_max_top_m,
+        # a race on their legs was taken for someone sitting there, 5-8 s at their legs)
+        lay = np.array([info.body is not None or (info.body_seen is not None and t - info.body_seen[0] <= p.reach_after_lying_s)
+                        for info in races.info], bool)
+        probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed) & ~lay)
         if not len(probe) or not p.top_reach_m:
             return tops, at
         a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
@@ -419,7 +422,7 @@ class BodyModel:
         near = np.where(own <= d.min(axis=2), near, -np.inf)
         best = near.argmax(axis=1)
         near = near[np.arange(len(probe)), best]
-        raised = near >= tops[probe] + p.top_missed_m
+        raised = (near >= tops[probe] + p.top_missed_m) & (near >= p.upright_min_top_m)
         out = tops.copy()
         out[probe] = np.where(raised, near, tops[probe])
         at[probe[raised]] = xy[probe[raised], best[raised]]

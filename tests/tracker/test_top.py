@@ -44,3 +44,40 @@ def test_someone_lying_on_a_sofa_keeps_their_stature_and_their_head_end():
     xy = [np.hypot(tracks[0]["x"] - truth[0]["torso"][0], tracks[0]["y"] - truth[0]["torso"][1])
           for t, tracks, truth in run.steps if t >= 6.0 and len(tracks) == 1]
     assert len(xy) > 100 and max(xy) < 0.3, np.round(np.percentile(xy, [50, 95, 100]), 3)
+
+
+def _luis(run, t0, t1):
+    """(t, published z - torso z, x-y error) of the track nearest luis's torso, t0 <= t <= t1."""
+    out = []
+    for t, tracks, truth in run.steps:
+        me = [p for p in truth if p["id"] == "luis"]
+        if not (t0 <= t <= t1) or not me or not tracks:
+            continue
+        tor = np.array(me[0]["torso"])
+        tr = min(tracks, key=lambda x: np.linalg.norm(np.array([x["x"], x["y"], x["z"]]) - tor))
+        out.append((t, tr["z"] - tor[2], float(np.hypot(tr["x"] - tor[0], tr["y"] - tor[1]))))
+    return np.array(out)
+
+
+def test_a_race_on_a_seated_persons_lap_still_finds_their_top():
+    """two-still-drift, seed 1: luis sits down on a chair as capture's bootstrap ends; the chair's
+    back hides his back from two cameras, every camera sees his lap, and his race sat on it, 0.3-0.5 m
+    in front of his torso: its column's top was his knees (0.9 m) and he was published at
+    0.44-0.68 m for 14 s, a step from a fall (a suspected fall was raised there once).  The top of his
+    hull round the race (his head, 1.45 m) is his top."""
+    run = run_scenario("two-still-drift", 18.0, seed=1)
+    d = _luis(run, 4.0, 18.0)
+    assert len(d) > 150
+    assert (d[:, 1] > -0.1).all(), np.round(np.percentile(d[:, 1], [0, 5, 50]), 3)
+
+
+def test_a_sit_down_does_not_teach_a_stature():
+    """two-still-drift, seed 2: luis (1.75 m) is first seen as he sits down; his race moved as fast as a
+    walk while his top sank, and the stature it learned (1.1-1.4 m) put his point 19-26 cm over his
+    torso.  A stature learned by a race that went nowhere is not used for the torso's depth."""
+    run = run_scenario("two-still-drift", 20.0, seed=2)
+    d = _luis(run, 5.0, 20.0)
+    assert len(d) > 150
+    assert np.median(np.abs(d[:, 1])) < 0.15, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
+    race = min(run.pipeline.tracker.races.info, key=lambda r: np.linalg.norm(r.centre - [1.43, 1.23]) if r.centre is not None else 9)
+    assert not race.travelled and race.stature < 1.5, (race.stature, race.stature_samples)  # what the sit-down taught
