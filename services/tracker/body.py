@@ -6,8 +6,9 @@ lying down, and off-centre when the race lagged behind someone who stopped.  Onc
 masks, ``BodyModel.update`` probes the hull round every race with the motion fitness (inside a
 hull it saturates in every camera) and sets each race's posture:
 
-- the **top** (a vertical column through the race; the neck's gap bridged), smoothed; while the
-  person walks upright, their **stature**;
+- the **top** (a vertical column through the race; the neck's gap bridged; for someone still,
+  also columns round it, which find the head of a seated person whose race sits on their lap),
+  smoothed; while the person walks upright, their **stature**;
 - standing or sitting, slow: the **centre** of the hull's section at chest and shoulder height,
   and whether they **stoop** (the section just under the top is a back, not a head);
 - low (top under ``lying_max_top_m``): a **body lying down**, from the hull's cells at several
@@ -119,8 +120,9 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
     return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
 
 
-def published_z(p: BodyParams, r: RaceInfo, z_mean: float) -> float:
-    """Height of the published point of race ``r`` whose fitness-weighted mean is at ``z_mean`` (see ``position_model``)."""
+def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False) -> float:
+    """Height of the published point of race ``r`` whose fitness-weighted mean is at ``z_mean`` (see ``position_model``),
+    ``walking`` (faster than ``walking_speed``) or not."""
     if p.position_model == "mean" or r.top is None:
         return z_mean
     if r.lying or r.top < p.lying_top_m:  # lying down (a body too short for the probe: partly hidden, or its legs healed into a ghost)
@@ -131,9 +133,10 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float) -> float:
         return max(z if r.body_z is None else min(z, r.body_z), p.min_z_m)
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
-    # a stature learned without going anywhere is that of a sit-down (the race moved as fast as a walk while the top
-    # sank: 1.1-1.4 m for a 1.75 m man): the default's depth until the race travelled
-    depth = p.torso_depth_fraction * r.stature if r.stature is not None and r.travelled else p.head_to_torso_m
+    # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
+    # 1.75 m man) is not theirs: once still, the default's depth unless the race strode or travelled
+    known = r.stature is not None and (r.strode or r.travelled or walking)
+    depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
     return max(r.top - depth, p.torso_fraction * r.top)
 
 
@@ -191,6 +194,7 @@ class BodyModel:
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
         for r, info in enumerate(races.info[:count]):
             a = 1.0 if info.top is None or dt <= 0 else min(1.0, dt / max(p.top_smoothing_s, 1e-6))
+            before = info.top
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
             # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
             # moving as fast along the body; a top well under the stature learned so far is not a walk)
@@ -199,8 +203,14 @@ class BodyModel:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
+                # a sit-down moves the race as fast as a walk while the top sinks: not a stride of a walk
+                level = before is not None and before - info.top <= p.sinking_speed * dt
+                info.stride = info.stride + 1 if level else 0
+                info.strode = info.strode or info.stride >= p.walked_frames
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
+            else:
+                info.stride = 0
             if info.walked and not info.travelled and info.walk_from is not None:  # walked by a merge: travelled came with it
                 # a walk goes somewhere: a race converging on a still blob (a ghost) moves fast at birth, but not far
                 step = races.position[r, :2] - info.walk_from
@@ -234,7 +244,8 @@ class BodyModel:
         x, y, z = position + self.p.lead_s * np.array([velocity[0], velocity[1], 0.0])
         if r.centre is not None:
             x, y = float(r.centre[0]), float(r.centre[1])
-        return float(x), float(y), float(published_z(self.p, r, z))
+        walking = float(np.hypot(velocity[0], velocity[1])) >= self.p.walking_speed
+        return float(x), float(y), float(published_z(self.p, r, z, walking))
 
     # ------------------------------------------------------------------ probes
     def _probe_centres(self, tops: np.ndarray, speed: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -245,7 +256,7 @@ class BodyModel:
         Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
         nothing pulls a race to the middle of its person: one that lagged behind someone who
         stopped stays off-centre by up to the hull's half-width.  The centre of the saturated
-        part of a horizontal grid round the race, at chest and shoulder height, is the hull's
+        part of a horizontal grid round ``at``, at chest and shoulder height, is the hull's
         middle.  Motion only (colour masks also hold arms and the floor near feet); grid points
         nearer another race are not this race's; people lying down (long hulls) and walking
         (frame differencing trails them) are left to the race mean.
