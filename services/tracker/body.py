@@ -272,23 +272,35 @@ class BodyModel:
         gx, gy = np.meshgrid(g, g)
         grid = np.column_stack([gx.ravel(), gy.ravel()])
         G, L = len(grid), len(p.centre_levels)
-        pts = np.empty((len(probe), L, G, 3))
-        pts[..., :2] = at[probe, None, None] + grid[None, None]
-        pts[..., 2] = (np.asarray(p.centre_levels)[None, :] * tops[probe, None])[:, :, None]
         P = len(probe)
         rivals = np.ones((P, R), bool)  # a grid point nearer another race belongs to that one
         rivals[np.arange(P), probe] = False
-        ok, n, use = self._saturated(pts.reshape(P, L * G, 3), probe, rivals, L * p.centre_min_area_m2 / step ** 2)
-        xy = pts[..., :2].reshape(P, L * G, 2)
-        # the views left may not close the region (two of them look along one direction): when it
-        # reaches the grid's edge its centre is the grid's, not the person's; the race mean stays
         edge = np.tile((np.abs(grid) > p.centre_half_m - step / 2).any(axis=1), L)
-        open_ = (use > 0) & (ok & edge[None]).any(axis=1)
-        centre = (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
+
+        def section(middle: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            # the hull's section round middle (len(which), 2) for the probed races which: its centre, its
+            # point count, and whether it is open (the views left after one was left out do not close
+            # it: two of them look along one direction, and where it reaches the grid's edge its centre
+            # is the grid's, not the person's)
+            pts = np.empty((len(which), L, G, 3))
+            pts[..., :2] = middle[:, None, None] + grid[None, None]
+            pts[..., 2] = (np.asarray(p.centre_levels)[None, :] * tops[probe[which], None])[:, :, None]
+            ok, n, use = self._saturated(pts.reshape(len(which), L * G, 3), probe[which], rivals[which],
+                                         L * p.centre_min_area_m2 / step ** 2)
+            xy = pts[..., :2].reshape(len(which), L * G, 2)
+            return (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None], n, (use > 0) & (ok & edge[None]).any(axis=1)
+
+        everyone = np.arange(P)
+        centre, n, open_ = section(at[probe], everyone)
+        # once more round what was found: a race on a seated person's lap has their torso at the grid's edge
+        again = np.flatnonzero(open_ & (n >= p.centre_min_points))
+        if len(again):
+            centre[again], n[again], open_[again] = section(centre[again], again)
         out[probe] = np.where(((n >= p.centre_min_points) & ~open_)[:, None], centre, np.nan)
         tall = np.flatnonzero(tops[probe] >= p.upright_min_top_m)
         if len(tall):  # the section just under the top: a head, or the back of someone bending down
-            slab = pts[tall, 0].copy()
+            slab = np.empty((len(tall), G, 3))
+            slab[..., :2] = at[probe[tall], None] + grid[None]
             slab[..., 2] = (tops[probe[tall]] - p.stoop_depth_m)[:, None]
             _, n, _ = self._saturated(slab, probe[tall], rivals[tall], 0)  # every view: a head cut by one is no back
             stooped[probe[tall]] = n * step ** 2 >= p.stoop_min_area_m2
