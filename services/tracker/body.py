@@ -134,8 +134,8 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
     # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
-    # 1.75 m man) is not theirs: once still, the default's depth unless the race strode or travelled
-    known = r.stature is not None and (r.strode or r.travelled or walking)
+    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled
+    known = r.stature is not None and (not r.sank or r.travelled or walking)
     depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
     return max(r.top - depth, p.torso_fraction * r.top)
 
@@ -203,14 +203,10 @@ class BodyModel:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
-                # a sit-down moves the race as fast as a walk while the top sinks: not a stride of a walk
-                level = before is not None and before - info.top <= p.sinking_speed * dt
-                info.stride = info.stride + 1 if level else 0
-                info.strode = info.strode or info.stride >= p.walked_frames
+                # a sit-down moves the race as fast as a walk while the top sinks
+                info.sank = info.sank or (before is not None and before - info.top > p.sinking_speed * dt)
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
-            else:
-                info.stride = 0
             if info.walked and not info.travelled and info.walk_from is not None:  # walked by a merge: travelled came with it
                 # a walk goes somewhere: a race converging on a still blob (a ghost) moves fast at birth, but not far
                 step = races.position[r, :2] - info.walk_from

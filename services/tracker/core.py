@@ -368,7 +368,6 @@ class TrackerCore:
         for g, st in into.items():  # what tells the head end of a lying body goes on with it, and that it walked
             by_id[st].walked |= by_id[g].walked
             by_id[st].travelled |= by_id[g].travelled
-            by_id[st].strode |= by_id[g].strode
             for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t")):
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:

@@ -48,8 +48,7 @@ class RaceInfo:
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
     walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
     travelled: bool = False  # ... and got body.travelled_m from where it began to: it went somewhere
-    stride: int = 0  # stature samples in a row with the top level (not sinking: a walk, not a sit-down) ...
-    strode: bool = False  # ... reached body.walked_frames once: the stature is that of a walk
+    sank: bool = False  # a stature sample came while the top sank (body.sinking_speed): a sit-down, not a walk
     walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
     ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
     moved_t: np.ndarray | None = None  # (C,) when each camera last had motion at the race's position

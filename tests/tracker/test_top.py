@@ -75,14 +75,14 @@ def test_a_race_on_a_seated_persons_lap_still_finds_their_top():
 def test_a_sit_down_does_not_teach_a_stature():
     """two-still-drift, seed 2: luis (1.75 m) is first seen as he sits down; his race moved as fast as a
     walk while his top sank, and the stature it learned (1.1-1.4 m) put his point 19-26 cm over his
-    torso.  A stature whose samples came while the top sank (not strides of a walk), by a race that
+    torso.  A stature with samples taken while the top sank (a sit-down, not a walk), by a race that
     went nowhere, does not set a still person's torso."""
     run = run_scenario("two-still-drift", 20.0, seed=2)
     d = _luis(run, 5.0, 20.0)
     assert len(d) > 150
     assert np.median(np.abs(d[:, 1])) < 0.15, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
     race = min(run.pipeline.tracker.races.info, key=lambda r: np.linalg.norm(r.centre - [1.43, 1.23]) if r.centre is not None else 9)
-    assert not race.strode and not race.travelled and race.stature < 1.5, (race.stature, race.stature_samples)  # what the sit-down taught
+    assert race.sank and not race.travelled and race.stature < 1.5, (race.stature, race.stature_samples)  # what the sit-down taught
 
 
 def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_walk():
@@ -91,7 +91,7 @@ def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_wal
     from services.tracker.races import RaceInfo
     p = BodyParams()
     z = lambda walking=False, **kw: published_z(p, RaceInfo(0, 0.0, top=1.43, stature=1.2, **kw), 0.9, walking)
-    assert z() == pytest.approx(1.43 - p.head_to_torso_m)  # a sit-down's stature: the default depth
-    for kw in ({"strode": True}, {"travelled": True}):
+    assert z(sank=True) == pytest.approx(1.43 - p.head_to_torso_m)  # a sit-down's stature: the default depth
+    for kw in ({}, {"travelled": True, "sank": True}):
         assert z(**kw) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
-    assert z(walking=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
+    assert z(walking=True, sank=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
