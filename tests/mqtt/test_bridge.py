@@ -69,10 +69,18 @@ def test_a_fall_is_seen_in_home_assistant_and_its_acknowledge_button_acknowledge
         assert [p for t, c in configs.items() for p in check(t, c)] == []
         late = Listener(ha.port)  # Home Assistant starting later gets them all, retained
         try:
-            wait_until(lambda: discovered(late) == configs, timeout=5)
-            assert all(late.retained[t] for t in configs) and late.retained[f"{ROOM}/alarm"]
+            wait_until(lambda: discovered(late) == configs and late.get(f"{ROOM}/alarm") is not None, timeout=5)
+            assert all(late.retained[t] for t in configs)
         finally:
             late.close()
+        # the room's state is retained too; a state published while a client is subscribed reaches it unflagged
+        # (MQTT flags only what the broker hands a new subscription), so ask one that comes after it
+        later = Listener(ha.port)
+        try:
+            wait_until(lambda: later.get(f"{ROOM}/alarm") is not None, timeout=5)
+            assert later.retained[f"{ROOM}/alarm"]
+        finally:
+            later.close()
         assert ha.get(f"{BASE}/bridge/availability") == "online"
         wait_until(lambda: ha.get(f"{BASE}/service/alarm/main/availability") == "online")
         assert ha.get(f"{ROOM}/fall") == "OFF" and ha.get(f"{ROOM}/alarm") == "none"
