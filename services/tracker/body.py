@@ -173,12 +173,14 @@ class BodyModel:
         at time ``t``, ``dt`` after the previous set of masks."""
         p, races = self.p, self.races
         speed = np.linalg.norm(races.velocity[:, :2], axis=1)
-        tops, at = self._reach_tops(t, self._probe_tops(), speed)
+        tops = self._probe_tops()
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
-        centres, stooped = self._probe_centres(heights, speed, at) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         bodies = self._probe_lying(t, heights, speed) if p.centre_probe else {}
+        # the top of the hull round the race, for no one whose body lying down was just found
+        tops, at = self._reach_tops(t, tops, speed, np.isin(np.arange(len(races)), list(bodies)))
+        centres, stooped = self._probe_centres(heights, speed, at) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         held = set()
         for r, info in enumerate(races.info[:count]):
             # a body missed for a moment (a view's hull left out, a hole) is still there: the race has not moved off
@@ -204,7 +206,7 @@ class BodyModel:
                 info.stature_samples += 1
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
                 # a sit-down moves the race as fast as a walk while the top sinks
-                info.sank = info.sank or (before is not None and before - info.top > p.sinking_speed * dt)
+                info.sank = info.sank or (before is not None and dt > 0 and before - info.top > p.sinking_speed * dt)
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
             if info.walked and not info.travelled and info.walk_from is not None:  # walked by a merge: travelled came with it
@@ -245,8 +247,8 @@ class BodyModel:
 
     # ------------------------------------------------------------------ probes
     def _probe_centres(self, tops: np.ndarray, speed: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R, 2) x-y centre of each upright, slow race's person (``speed``: the races' x-y speeds; ``at``: where
-        each race's person is, the middle of the grid; nan where not probed), and (R,)
+        """(R, 2) x-y centre of each upright, slow race's person (nan where not probed; ``speed``: the races' x-y
+        speeds; ``at``: where each race's person is, the middle of the grid), and (R,)
         whether they stoop (their hull's section ``stoop_depth_m`` under the top is a back, not a head).
 
         Inside a person's visual hull the motion fitness saturates (every 5 x 5 box is full), so
@@ -413,10 +415,10 @@ class BodyModel:
                 break
         return out
 
-    def _reach_tops(self, t: float, tops: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _reach_tops(self, t: float, tops: np.ndarray, speed: np.ndarray, lying: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``tops`` (R,), each race's column top, raised to the top of its person's hull round it
         for the races standing or sitting still (slow, top over ``lying_top_m``, no body lying down
-        found in the last ``reach_after_lying_s``): the highest column on the rings of
+        found now (``lying``, (R,)) or in the last ``reach_after_lying_s``): the highest column on the rings of
         ``top_reach_m`` that is nearer this race than any other, where it is ``top_missed_m`` over
         the race's own and over ``upright_min_top_m`` (someone sitting up or standing: see
         ``BodyParams.top_missed_m``); and (R, 2) where each race's person is: that column's x-y
@@ -425,8 +427,8 @@ class BodyModel:
         at = races.position[:, :2].copy()
         # not someone lying (on a sofa the hull's top is a wedge over the body: lifted over lying_max_top_m,
         # a race on their legs was taken for someone sitting there, 5-8 s at their legs)
-        lay = np.array([info.body is not None or (info.body_seen is not None and t - info.body_seen[0] <= p.reach_after_lying_s)
-                        for info in races.info], bool)
+        lay = lying | np.array([info.body is not None or (info.body_seen is not None and t - info.body_seen[0] <= p.reach_after_lying_s)
+                                for info in races.info], bool)
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed) & ~lay)
         if not len(probe) or not p.top_reach_m:
             return tops, at

@@ -368,6 +368,9 @@ class TrackerCore:
         for g, st in into.items():  # what tells the head end of a lying body goes on with it, and that it walked
             by_id[st].walked |= by_id[g].walked
             by_id[st].travelled |= by_id[g].travelled
+            if by_id[st].sank and by_id[g].stature is not None and not by_id[g].sank:  # a stature from a walk goes on
+                for name in ("stature", "stature_samples", "sank"):
+                    setattr(by_id[st], name, getattr(by_id[g], name))
             for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t")):
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:
