@@ -240,3 +240,25 @@ def test_a_race_that_walked_tells_capture_so_and_one_that_did_not_does_not():
     run = run_scenario("fall-backward", 5.0)  # she stood still through capture's start-up: her race never walked
     models = run.pipeline.tracker.colour_models()
     assert models and all(m.still for m in models)
+
+
+def test_a_merge_keeps_the_stature_of_a_walk_over_that_of_a_sit_down():
+    """Two races on one seated person merge: the one that stays was born as he sat down (its stature
+    came as his top sank) and the one that goes walked in with him: his stature from the walk goes on."""
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("sit-still-drift", seed=0)
+    site = site_for_simulation(sim)
+    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+    seat = np.array([[2.2, 3.9, 0.8]])
+    stays = core.races.found(seat, 0.0, core.rng, core.sigma)
+    goes = core.races.found(seat + [0.1, 0.0, 0.0], 0.0, core.rng, core.sigma)
+    stays.confirmed = goes.confirmed = True  # only confirmed races are reported
+    stays.quality, stays.stature, stays.stature_samples, stays.sank = 0.9, 1.3, 12, True
+    goes.quality, goes.stature, goes.stature_samples, goes.walked, goes.travelled = 0.5, 1.84, 40, True, True
+    assert core._merge(0.0) == []
+    lost = core._merge(core.p.merge_after_s)
+    assert [tr.merged_into for tr in lost] == [stays.id] and core.races.info == [stays]
+    assert (stays.stature, stays.stature_samples, stays.sank, stays.travelled) == (1.84, 40, False, True)
