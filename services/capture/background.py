@@ -420,6 +420,11 @@ class PaperBackground(MotionDetector):
         self.ghosts_absorbed += 1
         return True
 
+    def _still_blobs(self, t: float, mask: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 0/1: the motion pixels with no frame difference for ``learned_ghost_s`` (at least 1 s),
+        where outline and colour ghosts are looked for."""
+        return (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
+
     def _outline_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray) -> np.ndarray:
         """(H, W) bool: the still motion blobs that are ghosts, told by their outline.
 
@@ -436,7 +441,7 @@ class PaperBackground(MotionDetector):
         """
         if self.p.ghost_edge_ratio <= 0:
             return np.zeros(mask.shape, bool)
-        still = (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
+        still = self._still_blobs(t, mask)
         return _outline_wins(still, self.background, image, self.p.ghost_edge_ratio, beside=mask & (1 - still))
 
     def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray,
@@ -458,7 +463,7 @@ class PaperBackground(MotionDetector):
         """
         if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
             return np.zeros(mask.shape, bool)
-        still = (mask.view(bool) & (self._last_moving < t - max(self.p.learned_ghost_s, 1.0))).view(np.uint8)
+        still = self._still_blobs(t, mask)
         n, labels = cv2.connectedComponents(still, connectivity=8)
         if n <= 1:
             return np.zeros(mask.shape, bool)

@@ -134,7 +134,7 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
     # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
-    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled
+    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks)
     known = r.stature is not None and (not r.sank or r.travelled or walking)
     depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
     return max(r.top - depth, p.torso_fraction * r.top)
@@ -166,6 +166,8 @@ class BodyModel:
         self.height = height  # the room's: the top's column reaches this high
         self.floor = floor  # the minimum probability of eqs. 2 and 5
         self.view_support = view_support  # a camera supports a column height when its eq. 4 value reaches this
+        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)  # the columns round a still race (top_reach_m): (Q, 2) offsets
+        self.ring = np.concatenate([np.zeros((0, 2))] + [np.column_stack([np.cos(a), np.sin(a)]) * r for r in params.top_reach_m])
 
     # ------------------------------------------------------------------ the entry point
     def update(self, t: float, dt: float, count: int) -> None:
@@ -430,11 +432,9 @@ class BodyModel:
         lay = lying | np.array([info.body is not None or (info.body_seen is not None and t - info.body_seen[0] <= p.reach_after_lying_s)
                                 for info in races.info], bool)
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed) & ~lay)
-        if not len(probe) or not p.top_reach_m:
+        if not len(probe) or not len(self.ring):
             return tops, at
-        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
-        ring = np.concatenate([np.column_stack([np.cos(a), np.sin(a)]) * r for r in p.top_reach_m])  # (Q, 2)
-        xy = races.position[:, None, :2] + ring[None]  # (R, Q, 2)
+        xy = races.position[:, None, :2] + self.ring[None]  # (R, Q, 2)
         near = self._probe_tops(xy[probe], probe)  # (P, Q)
         pos = races.position[:, :2]
         d = ((xy[probe, :, None] - pos[None, None]) ** 2).sum(axis=-1)  # (P, Q, R)

@@ -42,8 +42,8 @@ class BodyParams(Model):
     default_stature_m: float = Field(1.6, gt=0.5, description="An adult's stature, until the person's own is known.")
     stature_min_samples: int = Field(30, ge=1, description="The lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps).")
     walked_frames: int = Field(8, ge=1, description="A race that walked upright this many frames is a person (capture heals no outline ghost under it) ...")
-    sinking_speed: float = Field(0.25, gt=0.0, description="m/s: a stature sample taken while the (smoothed) top sinks faster than this is a sit-down, not a walk (a walk's top moves at 0.1-0.2 m/s): such a stature does not set a still person's torso depth until the race has travelled ...")
     travelled_m: float = Field(0.5, ge=0.0, description="... and one that also got this far from where it started walking went somewhere: a person for the ghosts of whom capture looks (colour ghosts) and whom no ghost healed under it ends (a race converging on a ghost moves fast at birth, but not far).")
+    sinking_speed: float = Field(0.25, gt=0.0, description="m/s: a stature sample taken while the (smoothed) top sinks faster than this is a sit-down, not a walk (a walk's top moves at 0.1-0.2 m/s): such a stature does not set a still person's torso depth until the race has travelled.")
 
     # ------------------------------------------------------------------ standing and sitting: the centre and stoop probes
     lying_top_m: float = Field(0.6, gt=0.0, description="A race whose top is lower than this is someone lying down (the centre probe leaves it to the lying probe; two such races merge within the tracker's lying_merge_radius_m).")
