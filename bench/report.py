@@ -170,9 +170,10 @@ tracker's own rule so the 3D errors compare like with like. Each cell is **ours 
 Quick mode scores the first seconds of each scene (column "scored"); full mode the whole
 scene. A false track is a track matched to nobody; a *phantom* is one off every person's body
 (a false track on someone's body is a second race on them, e.g. on the legs of a lying
-person): "longest phantom" is the longest time a track spent off every body. Targets: median
+person): "longest phantom" is the longest time a track spent off every body, "duplicate tracks" the
+track-seconds of all false tracks on someone's body (a second track on one person). Targets: median
 ≤ 10 cm and p95 ≤ 20 cm for 1-3 people, no identity switch when people cross, no phantom over
-2 s in an empty room. Rows named `SCENARIO@S` start the cameras S s into the scene, with someone
+2 s in an empty room, duplicate tracks 1 s at most in all. Rows named `SCENARIO@S` start the cameras S s into the scene, with someone
 already in the room (capture's first background holds them); the `*-still-drift` scenes keep
 people still while the room's light drifts by 12-14 % (periods of 40-90 s; a bright, a dim and a
 two-person room)."""
@@ -192,9 +193,10 @@ two-person room)."""
                   f"{cm(o['median_error_m'])} / {cm(b['median_error_m'])}", f"{cm(o['p95_error_m'])} / {cm(b['p95_error_m'])}",
                   f"{o['identity_switches']} / {b['identity_switches']}", f"{pct(o['tracked_fraction'])} / {pct(b['tracked_fraction'])}",
                   f"{o['longest_false_track_s']:g} / {b['longest_false_track_s']:g} s",
-                  f"{_num(o.get('longest_phantom_s'))} / {_num(b.get('longest_phantom_s'))} s"])
+                  f"{_num(o.get('longest_phantom_s'))} / {_num(b.get('longest_phantom_s'))} s",
+                  f"{_num(o.get('duplicate_track_s'))} / {_num(b.get('duplicate_track_s'))} s"])
     body.append(table(["scenario", "scored", "people", "median 3D error", "p95", "identity switches", "tracked", "longest false track",
-                       "longest phantom"], t))
+                       "longest phantom", "duplicate tracks"], t))
     kept = [r for r in rows if r.get("kept_from_earlier_run")]
     if kept:
         body.append("¹ not run by this command: kept from an earlier run — " + "; ".join(

@@ -53,7 +53,7 @@ QUICK_SECONDS = {
     "walk": 20, "cross-2": 22, "cross-3": 25, "camera-failure": 20, "empty-room-drift": 30, "leave-room": 20,
     "lights-off-on": 30, "crouch-pickup": 25, "lie-bed": 45, "lie-sofa": 45, "night-ir": 25,
     "fall-forward": 20, "fall-backward": 20, "fall-sideways": 20, "fall-behind-sofa": 20, "fall-two-people": 22,
-    "fall-getup": 36, "sit-armchair-getup": 75,
+    "fall-getup": 36, "sit-armchair-getup": 75, "lie-sofa-high": 60,
     "stand-still-drift": 60, "sit-still-drift": 65, "two-still-drift": 60,  # still people through the light's drift: all of it
 }
 LONG_SCENARIOS = ("sit-sofa-5min", "day-in-the-flat")  # full mode only

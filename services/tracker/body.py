@@ -30,11 +30,13 @@ from .races import RaceInfo, Races
 
 def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float = 0.0,
                head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None,
-               guess_near: np.ndarray | None = None, flip: bool = False, upper_near: np.ndarray | None = None) -> tuple | None:
+               guess_near: np.ndarray | None = None, flip: bool = False, upper_near: np.ndarray | None = None,
+               min_aspect: float | None = None) -> tuple | None:
     """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
     is not kept from frame to frame) of a body lying down from the cells ``xy``
     (n, 2) of its hull (a grid of ``p.probe_step_m``), each weighted by the levels it fills (n,);
-    None when the cells are not a long body.  The torso is placed as on a body at least ``min_length`` long (the person's
+    None when the cells are not a long body (``p.lying_min_length_m`` long, ``min_aspect``, by default
+    ``p.lying_min_aspect``, times as long as wide).  The torso is placed as on a body at least ``min_length`` long (the person's
     stature, when known: the cells of one end may be hidden or taken by someone beside them).
 
     Which end is the head: the end within ``head_keep_m`` of ``head_near`` (where it was
@@ -60,7 +62,7 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
     a, b = d @ axis, d @ across
     lo, hi = np.percentile(a, [1, 99])
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
-    if length < p.lying_min_length_m or length < p.lying_min_aspect * width:
+    if length < p.lying_min_length_m or length < (p.lying_min_aspect if min_aspect is None else min_aspect) * width:
         return None
     ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
     sign = 0.0  # +1: the head is at the hi end
@@ -179,16 +181,19 @@ class BodyModel:
         # the probe's levels are fractions of the person's height: the smoothed top (probed through
         # the person's middle) rather than this column's, which misses the narrow head when the race is off-centre
         heights = np.array([tops[r] if info.top is None else info.top for r, info in enumerate(races.info)])
-        bodies = self._probe_lying(t, heights, speed) if p.centre_probe else {}
+        limit = self._lying_limit(t)
+        bodies = self._probe_lying(t, heights, speed, limit) if p.centre_probe else {}
         # the top of the hull round the race, for no one whose body lying down was just found
         tops, at = self._reach_tops(t, tops, speed, np.isin(np.arange(len(races)), list(bodies)))
         centres, stooped = self._probe_centres(heights, speed, at) if p.centre_probe else (np.full((len(races), 2), np.nan), np.zeros(len(races), bool))
         held = set()
         for r, info in enumerate(races.info[:count]):
             # a body missed for a moment (a view's hull left out, a hole) is still there: the race has not moved off
-            # and the person is not getting up (the top no higher than when the body was found)
+            # (slow, or sliding along the body: inside its box) and the person is not getting up (the top no higher
+            # than when the body was found)
+            on_body = info.body is not None and bool(np.all(races.position[r, :2] >= info.body[:2]) and np.all(races.position[r, :2] <= info.body[2:]))
             if (r not in bodies and info.body is not None and info.body_seen is not None and t - info.body_seen[0] <= p.hold_s
-                    and speed[r] < p.falling_speed and heights[r] < min(p.lying_max_top_m, info.body_seen[2] + p.hold_rise_m)):
+                    and (speed[r] < p.falling_speed or on_body) and heights[r] < min(limit[r], info.body_seen[2] + p.hold_rise_m)):
                 bodies[r] = (info.body_seen[1], info.body, info.head, info.guess, False, info.body_z)
                 held.add(r)
         for r, body in bodies.items():
@@ -203,12 +208,14 @@ class BodyModel:
             # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
             # moving as fast along the body; a top well under the stature learned so far is not a walk)
             upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
-            if speed[r] >= p.walking_speed and upright:
+            # a top rising faster than a walk's is someone getting up (fall-getup: 1.22 m learned for 1.68 m)
+            rising = before is not None and dt > 0 and info.top - before > p.walk_top_speed * dt
+            if speed[r] >= p.walking_speed and upright and not rising:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
                 info.walked = info.walked or info.stature_samples >= p.walked_frames
                 # a sit-down moves the race as fast as a walk while the top sinks
-                info.sank = info.sank or (before is not None and dt > 0 and before - info.top > p.sinking_speed * dt)
+                info.sank = info.sank or (before is not None and dt > 0 and before - info.top > p.walk_top_speed * dt)
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
             if info.walked and not info.travelled and info.walk_from is not None:  # walked by a merge: travelled came with it
@@ -223,6 +230,11 @@ class BodyModel:
             else:  # smoothed as the top
                 info.body_z = bodies[r][5] if info.body_z is None else (1 - a) * info.body_z + a * bodies[r][5]
             if r in bodies and r not in held:  # kept while the body is missed for a frame
+                if info.body_seen is None or t - info.body_seen[0] > p.hold_s:
+                    info.body_top = float(heights[r])
+                else:  # the body's level, smoothed over hold_s: a top rising off it is someone getting up
+                    b = min(1.0, (t - info.body_seen[0]) / max(p.hold_s, 1e-6))
+                    info.body_top = (1 - b) * info.body_top + b * float(heights[r])
                 info.body_seen = (t, bodies[r][0], float(heights[r]))
                 info.head, guess, disagrees = bodies[r][2:5]
                 info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= p.guess_flip_frames else info.guess_against + 1
@@ -236,7 +248,10 @@ class BodyModel:
             if standing:
                 info.sat, info.sat_since = None, None
             elif info.top >= p.upright_min_top_m and r not in bodies:  # sitting up (or lying back: the upper body over 1 m)
-                info.sat_since = t if info.sat_since is None else info.sat_since
+                # since when: a body lying down found after the last such frame broke the spell (a lying body missed
+                # for a few frames on a high sofa is not someone who sat up for the 17 s since they sat down)
+                broken = info.sat_t is not None and info.body_seen is not None and info.body_seen[0] > info.sat_t
+                info.sat_since = t if info.sat_since is None or broken else info.sat_since
                 info.sat, info.sat_t = races.position[r, :2].copy(), t
 
     def point(self, r: RaceInfo, position: np.ndarray, velocity: np.ndarray) -> tuple[float, float, float]:
@@ -352,10 +367,19 @@ class BodyModel:
                 use = np.where((use > 0) & (n[one, np.arange(P)] < min_points), two, use)
         return ok[use, np.arange(P)], n[use, np.arange(P)], use
 
-    def _probe_lying(self, t: float, tops: np.ndarray, speed: np.ndarray) -> dict[int, tuple]:
+    def _lying_limit(self, t: float) -> np.ndarray:
+        """(R,) the top under which each race is probed for a body lying down: ``lying_max_top_m``;
+        for one whose body was found in the last ``hold_s``, up to ``lying_keep_m`` more, but no more
+        than ``hold_rise_m`` over its top while found (smoothed over ``hold_s``: someone getting up is not held)."""
+        p = self.p
+        first = np.array([info.body_top if info.body_seen is not None and t - info.body_seen[0] <= p.hold_s else -np.inf
+                          for info in self.races.info], float)
+        return np.maximum(p.lying_max_top_m, np.minimum(p.lying_max_top_m + p.lying_keep_m, first + p.hold_rise_m))
+
+    def _probe_lying(self, t: float, tops: np.ndarray, speed: np.ndarray, limit: np.ndarray) -> dict[int, tuple]:
         """{race index: what ``lying_body`` found (torso x-y, body box x0, y0, x1, y1, head end,
         the profile's guess, whether the profile disagreed) and the mean height of the probe points
-        inside the body's hull} for each low race whose person lies down.
+        inside the body's hull} for each low race (top under ``limit``, (R,)) whose person lies down.
 
         The hull of someone lying (on the floor, a bed, a sofa) is a long body in the top
         30 cm of its height; the race's mean sits anywhere along it (the middle of the hull, or
@@ -365,7 +389,7 @@ class BodyModel:
         """
         races, p = self.races, self.p
         # not only slow ones: a race drifts along a lying body; but not while falling (the hull is not yet a body)
-        probe = np.flatnonzero((tops < p.lying_max_top_m) & (speed < p.falling_speed))
+        probe = np.flatnonzero((tops < limit) & (speed < p.falling_speed))
         if not len(probe) or self.fitness.active.sum() < 2:
             return {}
         step = p.probe_step_m
@@ -408,8 +432,12 @@ class BodyModel:
                 # someone who sat up and lay back (on a sofa or a bed) has their head where their upper body went
                 sat = (info.sat if stood is None and info.sat is not None and info.sat_t - info.sat_since >= p.sat_s
                        and t - info.sat_t <= p.recline_s else None)
+                # a body found in the last hold_s is kept a little wider (on a sofa against a wall the hull from the
+                # views left is 0.65-0.75 m wide for a 1.5 m body: its aspect flickers across the limit)
+                kept = info.body_seen is not None and t - info.body_seen[0] <= p.hold_s
                 body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
-                                  info.guess, info.guess_against >= p.guess_flip_frames, sat)
+                                  info.guess, info.guess_against >= p.guess_flip_frames, sat,
+                                  p.lying_keep_aspect if kept else p.lying_min_aspect)
                 if body is not None:
                     out[int(probe[j])] = (*body, float(z_mid[k]))
             todo = np.asarray(again, int)

@@ -341,9 +341,24 @@ class TrackerCore:
         ids = [r.id for r in races.info]
         # a body lying on the floor is up to 2 m long: two low races that close are one person
         low = np.array([r.lying or (r.top is not None and r.top < p.body.lying_top_m) for r in races.info])
-        radius = np.where(low[:, None] & low[None, :], p.lying_merge_radius_m, p.merge_radius_m)
-        close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(d < radius, 1)))}
+        # ... as are a lying race and one on its body no higher than it (someone beside the body, standing, sitting
+        # or kneeling, is rival_above_m higher): lying down on a high sofa, the race that followed the person there has
+        # a top at the lying probe's limit, and a race born on the body found it (lie-sofa-high: two tracks for 42 s)
+        lying = np.array([r.lying for r in races.info])
+        top = np.array([np.inf if r.top is None else r.top for r in races.info])
+        on_body = lying[:, None] & (top[None, :] < top[:, None] + p.body.rival_above_m)
+        both_low, on_body = low[:, None] & low[None, :], on_body | on_body.T
+        near = d < np.where(both_low | on_body, p.lying_merge_radius_m, p.merge_radius_m)
+        close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
+        # ... of which the older, who followed the person there (their stature, their id), stays, at once where the
+        # one is inside the other's body
+        older = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(near & on_body & ~both_low, 1)))}
+        box = np.array([r.body if r.body is not None else (np.inf, np.inf, -np.inf, -np.inf) for r in races.info], float)
+        inside = ((pos[None, :, 0] >= box[:, None, 0]) & (pos[None, :, 0] <= box[:, None, 2])
+                  & (pos[None, :, 1] >= box[:, None, 1]) & (pos[None, :, 1] <= box[:, None, 3]))  # (i, j): j in i's body
         self._close_since = {k: self._close_since.get(k, t) for k in close}
+        for i, j in zip(*np.nonzero(np.triu(near & on_body & ~both_low & (inside | inside.T), 1))):
+            self._close_since[(ids[i], ids[j])] = -np.inf
         # two races whose lying probes found the same body are one person now ...
         same: set[tuple[int, int]] = set()  # ... and the older one, who has been followed longer, stays
         for i, j in same_bodies(races.info, p.body):
@@ -354,7 +369,7 @@ class TrackerCore:
         into: dict[int, int] = {}  # dropped race -> the one it merges into
         for (a, b), since in self._close_since.items():
             if t - since >= p.merge_after_s:
-                gone, stays = (max(a, b), min(a, b)) if (a, b) in same else (a, b) if (quality[a], -a) < (quality[b], -b) else (b, a)
+                gone, stays = (max(a, b), min(a, b)) if (a, b) in same | older else (a, b) if (quality[a], -a) < (quality[b], -b) else (b, a)
                 into.setdefault(gone, stays)
         if not into:
             return []
@@ -371,7 +386,9 @@ class TrackerCore:
             if by_id[st].sank and by_id[g].stature is not None and not by_id[g].sank:  # a stature from a walk goes on
                 for name in ("stature", "stature_samples", "sank"):
                     setattr(by_id[st], name, getattr(by_id[g], name))
-            for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t")):
+            # and that a body lying down was found (the lying probe's limit: not where, which end is the head, the one that
+            # stays tells from its own probe)
+            for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t"), ("body_seen", "body_top")):
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:
                         setattr(by_id[st], name, getattr(by_id[g], name))

@@ -40,6 +40,7 @@ class RaceInfo:
     guess_against: int = 0  # ... until the profile has disagreed this many frames in a row
     body_z: float | None = None  # ... the middle of its hull in height (probe points inside it, smoothed as the top)
     body_seen: tuple[float, np.ndarray, float] | None = None  # when the lying probe last found the body, its torso x-y and the top then
+    body_top: float | None = None  # the top while it finds it, smoothed over body.hold_s (a top rising off it: getting up)
     stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
     stood_t: float = -np.inf  # ... and when
     sat: np.ndarray | None = None  # x-y of the race while the person sat up (top over 1 m, under the standing height) ...
@@ -48,7 +49,7 @@ class RaceInfo:
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
     walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
     travelled: bool = False  # ... and got body.travelled_m from where it began to: it went somewhere
-    sank: bool = False  # a stature sample came while the top sank (body.sinking_speed): a sit-down, not a walk
+    sank: bool = False  # a stature sample came while the top sank (body.walk_top_speed): a sit-down, not a walk
     walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
     ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
     moved_t: np.ndarray | None = None  # (C,) when each camera last had motion at the race's position

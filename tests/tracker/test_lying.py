@@ -226,3 +226,77 @@ def test_the_height_of_a_lying_person_is_the_lower_of_the_two_estimates():
     assert z(top=0.37) == pytest.approx(0.12)  # low, no body found
     assert z(top=0.30, body=body, body_z=0.02) == pytest.approx(BODY.min_z_m)
     assert z(top=1.70) > 1.0  # upright: the standing model
+
+
+def test_a_tall_man_lying_on_a_high_sofa_is_one_track_at_his_torso():
+    """lie-sofa-high (seed 0): a 1.86 m man on a 0.52 m sofa, the top of his hull at the lying probe's
+    limit (0.93-1.07 m against 1.0).  Each frame over it made him someone sitting up, whose head end
+    is where his upper body was (his legs: his point 0.9 m off), and the race that followed him there
+    never found his body while one born on it did: two tracks on him for 42 s of his 40 s lying."""
+    run = run_scenario("lie-sofa-high", 44.0, seed=0)
+    lying = _lying_frames(run, ("lying",), 7.0)
+    assert len(lying) > 400
+    one = [(tracks[0], truth) for t, tracks, truth in lying if len(tracks) == 1]
+    assert len(one) >= 0.98 * len(lying), f"{len(lying) - len(one)} of {len(lying)} frames without exactly one track"
+    err = [np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], p["torso"])) for tr, p in one]
+    assert np.median(err) < 0.1 and np.percentile(err, 95) < 0.2, np.round(np.percentile(err, [50, 95]), 3)
+    assert run.summary["duplicate_track_s"] <= 1.0, run.summary
+    assert run.summary["identity_switches"]["ivan"] == 0, run.evaluator.score.switch_log
+
+
+def test_a_body_found_near_the_limit_is_probed_a_little_over_it_unless_its_top_rises():
+    """The lying probe's limit for a race whose body it found in the last hold_s is its top while found
+    (smoothed) plus hold_rise_m, at most lying_keep_m over lying_max_top_m; lying_max_top_m otherwise."""
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("lie-sofa-high", seed=0)
+    site = site_for_simulation(sim)
+    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+    body, p = core.body, core.p.body
+    never, recent, old, low = (core.races.found(np.array([[1.0 + k, 2.0, 0.6]]), 0.0, core.rng, core.sigma) for k in range(4))
+    recent.body_seen, recent.body_top = (9.5, np.array([2.0, 2.0]), 1.02), 0.98
+    old.body_seen, old.body_top = (9.5 - 2 * p.hold_s, np.array([3.0, 2.0]), 1.02), 0.98
+    low.body_seen, low.body_top = (9.5, np.array([4.0, 2.0]), 0.3), 0.3  # on the floor: getting up is not held
+    limit = body._lying_limit(10.0)
+    assert limit == pytest.approx([p.lying_max_top_m, min(0.98 + p.hold_rise_m, p.lying_max_top_m + p.lying_keep_m),
+                                   p.lying_max_top_m, p.lying_max_top_m])
+
+
+def _two_races_on_a_sofa(young_quality: float):
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("lie-sofa-high", seed=0)
+    site = site_for_simulation(sim)
+    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+    came = core.races.found(np.array([[1.9, 3.7, 0.7]]), 0.0, core.rng, core.sigma)  # followed him onto the sofa
+    born = core.races.found(np.array([[1.2, 3.6, 0.7]]), 0.0, core.rng, core.sigma)  # born on his body, found it
+    came.confirmed = born.confirmed = True
+    came.quality, came.top, came.stature, came.stature_samples, came.walked = 0.5, 1.03, 1.6, 30, True
+    born.quality, born.top = young_quality, 0.98
+    born.body_seen, born.body_top = (0.0, np.array([1.8, 3.7]), 0.98), 0.98
+    born.body = np.array([0.2, 3.3, 2.6, 4.1])
+    return core, came, born
+
+
+def test_a_race_on_a_lying_body_no_higher_than_it_merges_at_once_into_the_older():
+    """A race inside a lying race's body whose top is not rival_above_m over the body's is on that body
+    (someone beside it, standing, sitting or kneeling, is higher): they merge at once, and the older
+    race, which followed the person there, stays whatever its fitness, and goes on probing the body (over
+    the lying probe's limit as the young one did)."""
+    core, came, born = _two_races_on_a_sofa(young_quality=0.9)
+    lost = core._merge(0.0)
+    assert [tr.merged_into for tr in lost] == [came.id] and core.races.info == [came]
+    assert came.body_seen is born.body_seen and came.body_top == born.body_top and came.stature == 1.6
+
+
+def test_someone_beside_a_lying_body_does_not_merge_into_it():
+    """The same two races, the one that came over rival_above_m higher than the body (sitting up on
+    the sofa's edge, kneeling beside someone on the floor): two people, no merge."""
+    core, came, born = _two_races_on_a_sofa(young_quality=0.9)
+    came.top = born.top + core.p.body.rival_above_m + 0.05
+    assert core._merge(0.0) == [] and core._merge(5.0) == []
+    assert len(core.races.info) == 2

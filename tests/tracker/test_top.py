@@ -95,3 +95,15 @@ def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_wal
     for kw in ({}, {"travelled": True, "sank": True}):
         assert z(**kw) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
     assert z(walking=True, sank=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
+
+
+def test_getting_up_teaches_no_stature():
+    """fall-getup started at 12 s, anna on the floor (the cameras never saw her stand): her race,
+    born as she got up, moved as fast as a walk while her top rose through 1-1.4 m, and learned
+    1.22 m for her 1.68 m; standing there her point was 15 cm over her torso.  A top rising faster
+    than a walk's (walk_top_speed) takes no sample: until she walks, the default depth."""
+    run = run_scenario("fall-getup", 33.0, seed=0, start_s=12.0, warmup_s=14.0)  # she walks off at 33.3 s
+    dz = [tracks[0]["z"] - truth[0]["torso"][2] for t, tracks, truth in run.steps
+          if t >= 30.5 and len(tracks) == 1 and truth[0]["posture"] == "standing"]
+    assert len(dz) > 30
+    assert np.median(dz) < 0.11, np.round(np.percentile(dz, [5, 50, 95]), 3)

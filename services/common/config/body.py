@@ -43,7 +43,7 @@ class BodyParams(Model):
     stature_min_samples: int = Field(30, ge=1, description="The lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps).")
     walked_frames: int = Field(8, ge=1, description="A race that walked upright this many frames is a person (capture heals no outline ghost under it) ...")
     travelled_m: float = Field(0.5, ge=0.0, description="... and one that also got this far from where it started walking went somewhere: a person for the ghosts of whom capture looks (colour ghosts) and whom no ghost healed under it ends (a race converging on a ghost moves fast at birth, but not far).")
-    sinking_speed: float = Field(0.25, gt=0.0, description="m/s: a stature sample taken while the (smoothed) top sinks faster than this is a sit-down, not a walk (a walk's top moves at 0.1-0.2 m/s): such a stature does not set a still person's torso depth until the race has travelled.")
+    walk_top_speed: float = Field(0.25, gt=0.0, description="m/s: a walk's (smoothed) top moves at 0.1-0.2 m/s. While it rises faster the person is getting up (from a chair or the floor) and no stature sample is taken; a sample taken while it sinks faster is a sit-down's: such a stature does not set a still person's torso depth until the race has travelled.")
 
     # ------------------------------------------------------------------ standing and sitting: the centre and stoop probes
     lying_top_m: float = Field(0.6, gt=0.0, description="A race whose top is lower than this is someone lying down (the centre probe leaves it to the lying probe; two such races merge within the tracker's lying_merge_radius_m).")
@@ -56,12 +56,14 @@ class BodyParams(Model):
 
     # ------------------------------------------------------------------ lying down: the lying probe
     lying_max_top_m: float = Field(1.0, gt=0.0, description="Races whose top is under this (on the floor, a bed or a sofa) are probed for a body lying down ...")
+    lying_keep_m: float = Field(0.15, ge=0.0, description="... and a race whose body was found in the last hold_s up to this much over it: the top of someone lying on a high sofa or bed sits at the limit and flickers across it (a 1.86 m man on a 0.52 m sofa: 0.98-1.04 m), and each frame over it made them someone sitting up (whose head end is where their upper body was); no more than hold_rise_m over its top while the body was found, smoothed over hold_s (someone getting up is not held) ...")
     falling_speed: float = Field(1.0, gt=0.0, description="... unless faster than this (m/s): falling or getting up, left to the race mean.")
     lying_half_m: float = Field(1.3, gt=0.0, description="The lying probe's grid reaches this far round the race (x and y) ...")
     lying_depths_m: tuple[float, ...] = Field((0.08, 0.16, 0.24, 0.32, 0.4), min_length=1, description="... at these depths under its top.")
     lying_min_area_m2: float = Field(0.1, ge=0.0, description="A body's cells per level under this: a view is cut, leave it (or a pair of views) out.")
     lying_min_length_m: float = Field(1.0, gt=0.0, description="A body lying down is this long at least ...")
-    lying_min_aspect: float = Field(2.5, gt=1.0, description="... and this many times as long as wide.")
+    lying_min_aspect: float = Field(2.5, gt=1.0, description="... and this many times as long as wide ...")
+    lying_keep_aspect: float = Field(2.0, gt=1.0, description="... or this many, for a race whose body was found in the last hold_s (on a sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body: the aspect flickers across lying_min_aspect).")
     lying_length_of_stature: float = Field(0.92, gt=0.0, le=1.0, description="The hull of a body lying down is this fraction of the person's stature long (feet, head): the torso is placed as on a body this long.")
     body_margin_m: float = Field(0.15, ge=0.0, description="A lying body's box (where no other race is born) reaches this far beyond its cells.")
     rival_above_m: float = Field(0.25, ge=0.0, description="A race whose top is this much higher than a lying one's is someone else beside the body ...")
