@@ -432,9 +432,11 @@ class BodyModel:
                 # someone who sat up and lay back (on a sofa or a bed) has their head where their upper body went
                 sat = (info.sat if stood is None and info.sat is not None and info.sat_t - info.sat_since >= p.sat_s
                        and t - info.sat_t <= p.recline_s else None)
-                # a body found in the last hold_s is kept a little wider (on a sofa against a wall the hull from the
-                # views left is 0.65-0.75 m wide for a 1.5 m body: its aspect flickers across the limit)
-                kept = info.body_seen is not None and t - info.body_seen[0] <= p.hold_s
+                # a body found in the last hold_s on furniture (its top over lying_top_m) is kept a little wider: on a
+                # sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body and its aspect
+                # flickers across the limit (on the floor every view sees the body; someone getting up off it, their
+                # legs healed into the background, leaves a short wide hull that is not a body any more)
+                kept = info.body_seen is not None and t - info.body_seen[0] <= p.hold_s and info.body_top >= p.lying_top_m
                 body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
                                   info.guess, info.guess_against >= p.guess_flip_frames, sat,
                                   p.lying_keep_aspect if kept else p.lying_min_aspect)

@@ -63,7 +63,7 @@ class BodyParams(Model):
     lying_min_area_m2: float = Field(0.1, ge=0.0, description="A body's cells per level under this: a view is cut, leave it (or a pair of views) out.")
     lying_min_length_m: float = Field(1.0, gt=0.0, description="A body lying down is this long at least ...")
     lying_min_aspect: float = Field(2.5, gt=1.0, description="... and this many times as long as wide ...")
-    lying_keep_aspect: float = Field(2.0, gt=1.0, description="... or this many, for a race whose body was found in the last hold_s (on a sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body: the aspect flickers across lying_min_aspect).")
+    lying_keep_aspect: float = Field(2.0, gt=1.0, description="... or this many, for a race whose body was found in the last hold_s on furniture (top over lying_top_m: on a sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body, and the aspect flickers across lying_min_aspect; on the floor every view sees the body).")
     lying_length_of_stature: float = Field(0.92, gt=0.0, le=1.0, description="The hull of a body lying down is this fraction of the person's stature long (feet, head): the torso is placed as on a body this long.")
     body_margin_m: float = Field(0.15, ge=0.0, description="A lying body's box (where no other race is born) reaches this far beyond its cells.")
     rival_above_m: float = Field(0.25, ge=0.0, description="A race whose top is this much higher than a lying one's is someone else beside the body ...")
