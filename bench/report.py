@@ -176,7 +176,8 @@ track-seconds of all false tracks on someone's body (a second track on one perso
 2 s in an empty room, duplicate tracks 1 s at most in all. Rows named `SCENARIO@S` start the cameras S s into the scene, with someone
 already in the room (capture's first background holds them); the `*-still-drift` scenes keep
 people still while the room's light drifts by 12-14 % (periods of 40-90 s; a bright, a dim and a
-two-person room)."""
+two-person room); `lie-sofa-high` has a 1.86 m man lie on a 0.52 m sofa, the top of his hull at
+the lying probe's limit."""
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad
