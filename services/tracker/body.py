@@ -230,7 +230,7 @@ class BodyModel:
             else:  # smoothed as the top
                 info.body_z = bodies[r][5] if info.body_z is None else (1 - a) * info.body_z + a * bodies[r][5]
             if r in bodies and r not in held:  # kept while the body is missed for a frame
-                if info.body_seen is None or t - info.body_seen[0] > p.hold_s:
+                if info.body_seen is None or t - info.body_seen[0] > p.hold_s or info.body_top is None:
                     info.body_top = float(heights[r])
                 else:  # the body's level, smoothed over hold_s: a top rising off it is someone getting up
                     b = min(1.0, (t - info.body_seen[0]) / max(p.hold_s, 1e-6))
@@ -250,7 +250,7 @@ class BodyModel:
             elif info.top >= p.upright_min_top_m and r not in bodies:  # sitting up (or lying back: the upper body over 1 m)
                 # since when: a body lying down found after the last such frame broke the spell (a lying body missed
                 # for a few frames on a high sofa is not someone who sat up for the 17 s since they sat down)
-                broken = info.sat_t is not None and info.body_seen is not None and info.body_seen[0] > info.sat_t
+                broken = info.body_seen is not None and info.body_seen[0] > info.sat_t
                 info.sat_since = t if info.sat_since is None or broken else info.sat_since
                 info.sat, info.sat_t = races.position[r, :2].copy(), t
 
@@ -372,9 +372,9 @@ class BodyModel:
         for one whose body was found in the last ``hold_s``, up to ``lying_keep_m`` more, but no more
         than ``hold_rise_m`` over its top while found (smoothed over ``hold_s``: someone getting up is not held)."""
         p = self.p
-        first = np.array([info.body_top if info.body_seen is not None and t - info.body_seen[0] <= p.hold_s else -np.inf
-                          for info in self.races.info], float)
-        return np.maximum(p.lying_max_top_m, np.minimum(p.lying_max_top_m + p.lying_keep_m, first + p.hold_rise_m))
+        level = np.array([-np.inf if info.body_seen is None or t - info.body_seen[0] > p.hold_s
+                          else info.body_seen[2] if info.body_top is None else info.body_top for info in self.races.info], float)
+        return np.maximum(p.lying_max_top_m, np.minimum(p.lying_max_top_m + p.lying_keep_m, level + p.hold_rise_m))
 
     def _probe_lying(self, t: float, tops: np.ndarray, speed: np.ndarray, limit: np.ndarray) -> dict[int, tuple]:
         """{race index: what ``lying_body`` found (torso x-y, body box x0, y0, x1, y1, head end,
@@ -436,7 +436,7 @@ class BodyModel:
                 # sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body and its aspect
                 # flickers across the limit (on the floor every view sees the body; someone getting up off it, their
                 # legs healed into the background, leaves a short wide hull that is not a body any more)
-                kept = info.body_seen is not None and t - info.body_seen[0] <= p.hold_s and info.body_top >= p.lying_top_m
+                kept = info.body_seen is not None and t - info.body_seen[0] <= p.hold_s and (info.body_top or 0.0) >= p.lying_top_m
                 body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
                                   info.guess, info.guess_against >= p.guess_flip_frames, sat,
                                   p.lying_keep_aspect if kept else p.lying_min_aspect)

@@ -339,26 +339,31 @@ class TrackerCore:
         pos = races.positions()
         d = np.linalg.norm(pos[:, None, :2] - pos[None, :, :2], axis=2)
         ids = [r.id for r in races.info]
-        # a body lying on the floor is up to 2 m long: two low races that close are one person
+        # a body lying on the floor is up to 2 m long: two low races that close, their tops within rival_above_m, are one
+        # person (not someone on the floor beside a bed or a sofa where someone lies)
         low = np.array([r.lying or (r.top is not None and r.top < p.body.lying_top_m) for r in races.info])
-        # ... as are a lying race and one on its body no higher than it (someone beside the body, standing, sitting
-        # or kneeling, is rival_above_m higher): lying down on a high sofa, the race that followed the person there has
-        # a top at the lying probe's limit, and a race born on the body found it (lie-sofa-high: two tracks for 42 s)
-        lying = np.array([r.lying for r in races.info])
-        top = np.array([np.inf if r.top is None else r.top for r in races.info])
-        on_body = lying[:, None] & (top[None, :] < top[:, None] + p.body.rival_above_m)
-        both_low, on_body = low[:, None] & low[None, :], on_body | on_body.T
-        near = d < np.where(both_low | on_body, p.lying_merge_radius_m, p.merge_radius_m)
+        top = np.array([np.nan if r.top is None else r.top for r in races.info])
+        rise = top[None, :] - top[:, None]  # (i, j): j's top over i's
+        level = np.abs(rise) < p.body.rival_above_m
+        near = d < np.where(low[:, None] & low[None, :] & level, p.lying_merge_radius_m, p.merge_radius_m)
         close = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
-        # ... of which the older, who followed the person there (their stature, their id), stays, at once where the
-        # one is inside the other's body
-        older = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(np.triu(near & on_body & ~both_low, 1)))}
-        box = np.array([r.body if r.body is not None else (np.inf, np.inf, -np.inf, -np.inf) for r in races.info], float)
-        inside = ((pos[None, :, 0] >= box[:, None, 0]) & (pos[None, :, 0] <= box[:, None, 2])
-                  & (pos[None, :, 1] >= box[:, None, 1]) & (pos[None, :, 1] <= box[:, None, 3]))  # (i, j): j in i's body
         self._close_since = {k: self._close_since.get(k, t) for k in close}
-        for i, j in zip(*np.nonzero(np.triu(near & on_body & ~both_low & (inside | inside.T), 1))):
-            self._close_since[(ids[i], ids[j])] = -np.inf
+        # a race inside the cells of a lying race's body, its top neither rival_above_m over the body's (someone
+        # standing, sitting or kneeling beside it) nor merge_below_m under it (someone on the floor beside a body on a
+        # sofa or a bed: never merged into it), is on that body: lying down on a high sofa, the race that followed the
+        # person there had a top at the lying probe's limit, and a race born on the body found it (lie-sofa-high: two
+        # tracks for 42 s). They are one person at once, and the older, who followed them there (their id, their
+        # stature), stays
+        b = p.body
+        margin = b.probe_step_m / 2 + b.body_margin_m  # the body's box reaches this far beyond its cells
+        box = np.array([r.body if r.body is not None else (np.inf, np.inf, -np.inf, -np.inf) for r in races.info], float)
+        inside = ((pos[None, :, 0] >= box[:, None, 0] + margin) & (pos[None, :, 0] <= box[:, None, 2] - margin)
+                  & (pos[None, :, 1] >= box[:, None, 1] + margin) & (pos[None, :, 1] <= box[:, None, 3] - margin))
+        on_body = inside & (rise < b.rival_above_m) & (rise > -b.merge_below_m) & ~low[None, :]  # j on i's body, j not lying itself
+        on_body = np.triu(on_body | on_body.T, 1)
+        older = {(ids[i], ids[j]) for i, j in zip(*np.nonzero(on_body))}
+        for k in older:
+            self._close_since[k] = -np.inf
         # two races whose lying probes found the same body are one person now ...
         same: set[tuple[int, int]] = set()  # ... and the older one, who has been followed longer, stays
         for i, j in same_bodies(races.info, p.body):

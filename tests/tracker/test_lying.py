@@ -283,20 +283,30 @@ def _two_races_on_a_sofa(young_quality: float):
 
 
 def test_a_race_on_a_lying_body_no_higher_than_it_merges_at_once_into_the_older():
-    """A race inside a lying race's body whose top is not rival_above_m over the body's is on that body
-    (someone beside it, standing, sitting or kneeling, is higher): they merge at once, and the older
-    race, which followed the person there, stays whatever its fitness, and goes on probing the body (over
-    the lying probe's limit as the young one did)."""
+    """A race inside the cells of a lying race's body whose top is neither rival_above_m over the body's
+    nor merge_below_m under it is on that body: they merge at once, and the older race, which followed
+    the person there, stays whatever its fitness, and goes on probing the body (over the lying probe's
+    limit as the young one did)."""
     core, came, born = _two_races_on_a_sofa(young_quality=0.9)
     lost = core._merge(0.0)
     assert [tr.merged_into for tr in lost] == [came.id] and core.races.info == [came]
     assert came.body_seen is born.body_seen and came.body_top == born.body_top and came.stature == 1.6
 
 
-def test_someone_beside_a_lying_body_does_not_merge_into_it():
-    """The same two races, the one that came over rival_above_m higher than the body (sitting up on
-    the sofa's edge, kneeling beside someone on the floor): two people, no merge."""
+@pytest.mark.parametrize("where, rise", [
+    ("on the body", +0.30),  # sitting up on the sofa's edge, kneeling beside someone on the floor: higher
+    ("on the body", -0.30),  # slumped on the floor against the sofa, their head among the body's cells: lower
+    ("on the body", -0.50),
+    ("in front of the sofa", 0.0),  # as high, within lying_merge_radius_m, but off the body's cells
+])
+def test_someone_beside_a_lying_body_does_not_merge_into_it(where, rise):
+    """The same two races, the one that came over rival_above_m higher than the body, or more than
+    merge_below_m lower (someone who fell in front of a sofa where someone lies: merged into the
+    body on the sofa, over the floor threshold, their fall would raise no alarm), or off the body's
+    cells: two people, no merge."""
     core, came, born = _two_races_on_a_sofa(young_quality=0.9)
-    came.top = born.top + core.p.body.rival_above_m + 0.05
+    came.top = born.top + rise
+    if where != "on the body":
+        core.races.position[0, :2] = [1.9, 3.0]
     assert core._merge(0.0) == [] and core._merge(5.0) == []
     assert len(core.races.info) == 2

@@ -68,6 +68,7 @@ class BodyParams(Model):
     body_margin_m: float = Field(0.15, ge=0.0, description="A lying body's box (where no other race is born) reaches this far beyond its cells.")
     rival_above_m: float = Field(0.25, ge=0.0, description="A race whose top is this much higher than a lying one's is someone else beside the body ...")
     rival_radius_m: float = Field(0.3, ge=0.0, description="... whose feet and legs take the cells this close to them.")
+    merge_below_m: float = Field(0.1, ge=0.0, description="A race inside the cells of a lying race's body whose top is less than rival_above_m over the body's and less than this under it is on that body: the two merge at once (the older stays). One lower than this is someone else (on the floor beside a body on a sofa or a bed) and is never merged into it.")
     hold_s: float = Field(1.0, ge=0.0, description="A body the probe misses is held where it was found for this long (the race still, low) ...")
     hold_rise_m: float = Field(0.1, ge=0.0, description="... unless its top has risen this much since (getting up).")
     same_body_m: float = Field(0.25, ge=0.0, description="Two lying races whose torso points are this close have found one body: they merge at once ...")
