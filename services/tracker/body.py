@@ -192,7 +192,7 @@ class BodyModel:
             # (slow, or sliding along the body: inside its box) and the person is not getting up (the top no higher
             # than when the body was found)
             on_body = info.body is not None and bool(np.all(races.position[r, :2] >= info.body[:2]) and np.all(races.position[r, :2] <= info.body[2:]))
-            if (r not in bodies and info.body is not None and info.body_seen is not None and t - info.body_seen[0] <= p.hold_s
+            if (r not in bodies and info.body is not None and info.body_found_within(t, p.hold_s)
                     and (speed[r] < p.falling_speed or on_body) and heights[r] < min(limit[r], info.body_seen[2] + p.hold_rise_m)):
                 bodies[r] = (info.body_seen[1], info.body, info.head, info.guess, False, info.body_z)
                 held.add(r)
@@ -230,7 +230,7 @@ class BodyModel:
             else:  # smoothed as the top
                 info.body_z = bodies[r][5] if info.body_z is None else (1 - a) * info.body_z + a * bodies[r][5]
             if r in bodies and r not in held:  # kept while the body is missed for a frame
-                if info.body_seen is None or t - info.body_seen[0] > p.hold_s or info.body_top is None:
+                if not info.body_found_within(t, p.hold_s) or info.body_top is None:
                     info.body_top = float(heights[r])
                 else:  # the body's level, smoothed over hold_s: a top rising off it is someone getting up
                     b = min(1.0, (t - info.body_seen[0]) / max(p.hold_s, 1e-6))
@@ -372,7 +372,7 @@ class BodyModel:
         for one whose body was found in the last ``hold_s``, up to ``lying_keep_m`` more, but no more
         than ``hold_rise_m`` over its top while found (smoothed over ``hold_s``: someone getting up is not held)."""
         p = self.p
-        level = np.array([-np.inf if info.body_seen is None or t - info.body_seen[0] > p.hold_s
+        level = np.array([-np.inf if not info.body_found_within(t, p.hold_s)
                           else info.body_seen[2] if info.body_top is None else info.body_top for info in self.races.info], float)
         return np.maximum(p.lying_max_top_m, np.minimum(p.lying_max_top_m + p.lying_keep_m, level + p.hold_rise_m))
 
@@ -436,7 +436,7 @@ class BodyModel:
                 # sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body and its aspect
                 # flickers across the limit (on the floor every view sees the body; someone getting up off it, their
                 # legs healed into the background, leaves a short wide hull that is not a body any more)
-                kept = info.body_seen is not None and t - info.body_seen[0] <= p.hold_s and (info.body_top or 0.0) >= p.lying_top_m
+                kept = info.body_found_within(t, p.hold_s) and (info.body_top or 0.0) >= p.lying_top_m
                 body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
                                   info.guess, info.guess_against >= p.guess_flip_frames, sat,
                                   p.lying_keep_aspect if kept else p.lying_min_aspect)
@@ -459,7 +459,7 @@ class BodyModel:
         at = races.position[:, :2].copy()
         # not someone lying (on a sofa the hull's top is a wedge over the body: lifted over lying_max_top_m,
         # a race on their legs was taken for someone sitting there, 5-8 s at their legs)
-        lay = lying | np.array([info.body is not None or (info.body_seen is not None and t - info.body_seen[0] <= p.reach_after_lying_s)
+        lay = lying | np.array([info.body is not None or info.body_found_within(t, p.reach_after_lying_s)
                                 for info in races.info], bool)
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed) & ~lay)
         if not len(probe) or not len(self.ring):

@@ -58,6 +58,10 @@ class RaceInfo:
     def lying(self) -> bool:
         return self.body is not None
 
+    def body_found_within(self, t: float, s: float) -> bool:
+        """The lying probe found this race's body in the last ``s`` seconds (at ``t``)."""
+        return self.body_seen is not None and t - self.body_seen[0] <= s
+
 
 class Races:
     """The tracking races of a room."""

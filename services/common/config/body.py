@@ -56,7 +56,7 @@ class BodyParams(Model):
 
     # ------------------------------------------------------------------ lying down: the lying probe
     lying_max_top_m: float = Field(1.0, gt=0.0, description="Races whose top is under this (on the floor, a bed or a sofa) are probed for a body lying down ...")
-    lying_keep_m: float = Field(0.15, ge=0.0, description="... and a race whose body was found in the last hold_s up to this much over it: the top of someone lying on a high sofa or bed sits at the limit and flickers across it (a 1.86 m man on a 0.52 m sofa: 0.98-1.04 m), and each frame over it made them someone sitting up (whose head end is where their upper body was); no more than hold_rise_m over its top while the body was found, smoothed over hold_s (someone getting up is not held) ...")
+    lying_keep_m: float = Field(0.15, ge=0.0, description="... and a race whose body was found in the last hold_s up to this much over it: the top of someone lying on a high sofa or bed sits at the limit and flickers across it (a 1.86 m man on a 0.52 m sofa: 0.93-1.07 m), and each frame over it made them someone sitting up (whose head end is where their upper body was); no more than hold_rise_m over its top while the body was found, smoothed over hold_s (someone getting up is not held) ...")
     falling_speed: float = Field(1.0, gt=0.0, description="... unless faster than this (m/s): falling or getting up, left to the race mean.")
     lying_half_m: float = Field(1.3, gt=0.0, description="The lying probe's grid reaches this far round the race (x and y) ...")
     lying_depths_m: tuple[float, ...] = Field((0.08, 0.16, 0.24, 0.32, 0.4), min_length=1, description="... at these depths under its top.")

@@ -33,7 +33,7 @@ class TrackerParams(Model):
     drop_worst_camera: bool = Field(True, description="Leave out the worst camera of a point seen by three or more (robust to occlusion and one bad camera).")
     weight_power: float = Field(1.0, gt=0.0, description="Race position = mean of individuals weighted by fitness**power (paper: 1).")
     confirm_s: float = Field(0.3, ge=0.0, description="A new race is published as a track once it kept good fitness this long; unconfirmed races die this fast.")
-    lying_merge_radius_m: float = Field(1.2, gt=0.0, description="Two lying races (lying, or top under body.lying_top_m), or a lying race and one whose top is less than body.rival_above_m over its, closer than this (x-y) merge: one body on the floor, a bed or a sofa.")
+    lying_merge_radius_m: float = Field(1.2, gt=0.0, description="Two low races (lying, or top under body.lying_top_m) whose tops are within body.rival_above_m of each other, closer than this (x-y), merge: one body on the floor, a bed or a sofa (a race on a lying body's cells merges at once: body.merge_below_m).")
     merge_after_s: float = Field(1.0, ge=0.0, description="Races closer than merge_radius_m for this long merge (people crossing stay apart).")
     max_races: int = Field(8, ge=1, description="At most this many tracking races in a room.")
     ghost_window_s: float = Field(2.0, ge=0.0, description="A race that has not walked anywhere (body.travelled_m) dies when capture healed a ghost blob under it, where it had motion within this long before and has none now, in min_views cameras within this long: it stood on what the background held of someone gone. 0: off.")
