@@ -210,6 +210,7 @@ class BodyModel:
             upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
             # a top rising faster than a walk's is someone getting up (fall-getup: 1.22 m learned for 1.68 m)
             rising = before is not None and dt > 0 and info.top - before > p.walk_top_speed * dt
+            info.rising_t = t if rising else info.rising_t
             if speed[r] >= p.walking_speed and upright and not rising:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1
@@ -235,7 +236,7 @@ class BodyModel:
                 else:  # the body's level, smoothed over hold_s: a top rising off it is someone getting up
                     b = min(1.0, (t - info.body_seen[0]) / max(p.hold_s, 1e-6))
                     info.body_top = (1 - b) * info.body_top + b * float(heights[r])
-                info.body_seen = (t, bodies[r][0], float(heights[r]))
+                info.body_seen = (t, bodies[r][0], float(heights[r]), bodies[r][1])
                 info.head, guess, disagrees = bodies[r][2:5]
                 info.guess_against = 0 if guess is None or not disagrees or info.guess_against >= p.guess_flip_frames else info.guess_against + 1
                 info.guess = guess

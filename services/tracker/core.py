@@ -44,7 +44,9 @@ class TrackerOutput:
 
 
 class TrackerCore:
-    def __init__(self, room: Room, cameras: dict[str, Camera], params: TrackerParams | None = None, seed: int | None = None):
+    def __init__(self, room: Room, cameras: dict[str, Camera], params: TrackerParams | None = None, seed: int | None = None,
+                 first_id: int = 1):
+        """``first_id``: the first race's id (the service's differs at each start: see ``TrackerService``)."""
         self.room = room
         self.p = params or room.tracker
         p = self.p
@@ -53,7 +55,7 @@ class TrackerCore:
         self.hi = np.array(room.bounds.max, float)
         self.fitness = FitnessModel(self.rig, p.neighbourhood_px, p.drop_worst_camera)
         self.explorers = Explorers(self.rig.cameras, self.lo, self.hi, p.explorers, p.abduction_fraction)
-        self.races = Races(p.race_size, self.lo, self.hi)
+        self.races = Races(p.race_size, self.lo, self.hi, first_id)
         self.rng = np.random.default_rng(p.seed if seed is None else seed)
         self.sigma = np.array(p.thermal_sigma_m, float)
         self.floor = 1.0 / (p.neighbourhood_px ** 2)  # the minimum probability of eqs. 2 and 5
@@ -90,7 +92,7 @@ class TrackerCore:
         self.explorers.set_motion(motion, self.rng, pool=max(256, 2 * self.p.explorers))
         lost: list[Track] = self._ghost_deaths(t)
         born: list[int] = []
-        self._claims_now = self._claims()  # image boxes of the people tracked: once per set of masks
+        self._claims_now = self._claims(t)  # image boxes of the people tracked: once per set of masks
         for _ in range(self.p.iterations_per_frame):
             l, b = self._iterate(t)
             lost += l
@@ -190,7 +192,7 @@ class TrackerCore:
         # ROIs and cells are read by capture in the real (distorted) image
         uv = np.stack([np.rint(self.rig.project_image(c, pts)) for c in range(C)]).astype(np.int64).reshape(C, R, M, 2)
         # where each person is (from the posture of the previous set of masks), then their posture now
-        people = self._person_boxes()
+        people = self._person_boxes(t)
         crowded = colour.overlapping(people)  # (C, R): views where another race's person overlaps
         self.body.update(t, self._dt_step, R)
         for r, info in enumerate(races.info[:R]):
@@ -198,16 +200,19 @@ class TrackerCore:
             self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r], ~crowded[:, r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
 
-    def _columns(self, idx: np.ndarray) -> np.ndarray:
-        """(n, 8, 3) corners of the column each race ``idx`` holds its person in: ``claim_radius_m``
-        round the race (someone lying down: their body's box), from the floor to 10 cm over their top."""
+    def _columns(self, t: float, idx: np.ndarray) -> np.ndarray:
+        """(n, 8, 3) corners of the column each race ``idx`` holds its person in at ``t``: ``claim_radius_m``
+        round the race (someone lying down: their body's box; someone who sat up from it in the last
+        ``body.hold_s``: that box too), from the floor to 10 cm over their top."""
         races, rad = self.races, self.p.claim_radius_m
         idx = np.asarray(idx, int)
         lo, hi = races.position[idx, :2] - rad, races.position[idx, :2] + rad
         for k, i in enumerate(idx):
-            body = races.info[i].body
-            if body is not None:
-                lo[k], hi[k] = body[:2], body[2:]
+            info = races.info[i]
+            if info.body is not None:
+                lo[k], hi[k] = info.body[:2], info.body[2:]
+            elif (body := info.sat_up_from(t, self.p.body.hold_s, self.p.body.hold_rise_m)) is not None:  # sitting up from it: the race moves
+                lo[k], hi[k] = np.minimum(lo[k], body[:2]), np.maximum(hi[k], body[2:])  # to the upper body, the legs stay
         tops = np.array([(races.info[i].top or self.hi[2]) + 0.1 for i in idx])
         corners = np.empty((len(idx), 8, 3))
         corners[:, :, 0] = np.repeat(np.stack([lo[:, 0], hi[:, 0]], axis=1), 4, axis=1)
@@ -215,10 +220,10 @@ class TrackerCore:
         corners[:, :, 2] = np.tile([0.0, 1.0], 4)[None] * tops[:, None]
         return corners
 
-    def _person_boxes(self) -> list[list[tuple[int, int, int, int] | None]]:
+    def _person_boxes(self, t: float) -> list[list[tuple[int, int, int, int] | None]]:
         """Per camera and race, the box in the real (distorted) image of its column (``_columns``): where the person is."""
         R = len(self.races)
-        corners = self._columns(np.arange(R))
+        corners = self._columns(t, np.arange(R))
         out = []
         for c in range(len(self.rig.ids)):
             w, h = self.rig.size[c]
@@ -403,7 +408,7 @@ class TrackerCore:
             tr.merged_into = into[tr.id]
         return out
 
-    def _claims(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def _claims(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Per camera, the image box each confirmed race's person occupies: (C, R', 4) with
         x0, y0, x1, y1 in ideal-image pixels, from a box of ``claim_radius_m`` around the race
         from the floor to its top, and the (R',) indices of those races; None without any."""
@@ -411,7 +416,7 @@ class TrackerCore:
         conf = [i for i, r in enumerate(races.info) if r.confirmed]
         if not conf:
             return None
-        corners = self._columns(np.asarray(conf)).reshape(-1, 3)
+        corners = self._columns(t, np.asarray(conf)).reshape(-1, 3)
         hom = np.column_stack([corners, np.ones(len(corners))]).T
         q = self.rig.P @ hom  # (C, 3, 8 R')
         z = np.maximum(q[:, 2], 1e-3)

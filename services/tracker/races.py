@@ -39,7 +39,7 @@ class RaceInfo:
     guess: np.ndarray | None = None  # ... the profile's guess of it, held ...
     guess_against: int = 0  # ... until the profile has disagreed this many frames in a row
     body_z: float | None = None  # ... the middle of its hull in height (probe points inside it, smoothed as the top)
-    body_seen: tuple[float, np.ndarray, float] | None = None  # when the lying probe last found the body, its torso x-y and the top then
+    body_seen: tuple[float, np.ndarray, float, np.ndarray] | None = None  # when the lying probe last found the body, its torso x-y, the top then and its box
     body_top: float | None = None  # the top while it finds it, smoothed over body.hold_s (a top rising off it: getting up)
     stood: np.ndarray | None = None  # x-y where the person last stood (top near their stature) ...
     stood_t: float = -np.inf  # ... and when
@@ -50,6 +50,7 @@ class RaceInfo:
     walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
     travelled: bool = False  # ... and got body.travelled_m from where it began to: it went somewhere
     sank: bool = False  # a stature sample came while the top sank (body.walk_top_speed): a sit-down, not a walk
+    rising_t: float = -np.inf  # when the top last rose faster than body.walk_top_speed (getting up)
     walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
     ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
     moved_t: np.ndarray | None = None  # (C,) when each camera last had motion at the race's position
@@ -62,11 +63,21 @@ class RaceInfo:
         """The lying probe found this race's body in the last ``s`` seconds (at ``t``)."""
         return self.body_seen is not None and t - self.body_seen[0] <= s
 
+    def sat_up_from(self, t: float, s: float, rise: float) -> np.ndarray | None:
+        """The box (x0, y0, x1, y1) of the body lying down this race found in the last ``s`` seconds and
+        is rising off (its top rising as someone gets up, in the last ``s`` seconds, and ``rise`` over the
+        body's: someone sitting up, whose legs are still where the body was); None (lying now, the body
+        only missed for a moment, or a race sinking onto a body it took over from another: lying down)."""
+        if self.body is not None or not self.body_found_within(t, s) or self.top is None or t - self.rising_t > s:
+            return None
+        level = self.body_seen[2] if self.body_top is None else self.body_top
+        return self.body_seen[3] if self.top > level + rise else None
+
 
 class Races:
     """The tracking races of a room."""
 
-    def __init__(self, size: int, lo: np.ndarray, hi: np.ndarray):
+    def __init__(self, size: int, lo: np.ndarray, hi: np.ndarray, first_id: int = 1):
         if size < 2:
             raise ValueError(f"a race needs at least 2 individuals, got {size}")
         self.size = size
@@ -78,7 +89,7 @@ class Races:
         self.position = np.zeros((0, 3))  # (R, 3) fitness-weighted mean of each race
         self.velocity = np.zeros((0, 3))  # (R, 3) smoothed, m/s
         self._last_t: float | None = None
-        self._next_id = 1
+        self._next_id = int(first_id)
         self._ids: np.ndarray | None = None
         self._individual_ids: np.ndarray | None = None
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import secrets
 import threading
 import time
 from typing import Any
@@ -25,6 +26,15 @@ from .core import TrackerCore
 log = logging.getLogger(__name__)
 
 
+TRACK_ID_SPAN = 2**31 - 2**24  # ids stay under the colour models' limit of 2**31, with 2**24 births after the first
+
+
+def first_track_id() -> int:
+    """A random first track id for this start: a new track has an id an earlier start gave with a chance of
+    (that start's births) / 2**31, about one in 850,000 after a week of 15 births an hour."""
+    return 1 + secrets.randbelow(TRACK_ID_SPAN)
+
+
 class TrackerService(Service):
     name = "tracker"
     stale_s = 1.0
@@ -35,7 +45,10 @@ class TrackerService(Service):
         ep = site.services.tracker
         super().__init__(site, room_id, host or ep.host, port or ep.port + site.instance_index(room_id), **kw)
         self.room = room
-        self.core = TrackerCore(room, {c.id: site.camera_model(room_id, c.id) for c in room.cameras}, room.tracker)
+        # track ids differ from one start to the next: the alarm follows a fallen person's place by the ids of its
+        # tracks, and after a restart the first new track (the carer walking in) would have been the fallen person's
+        self.core = TrackerCore(room, {c.id: site.camera_model(room_id, c.id) for c in room.cameras}, room.tracker,
+                                first_id=first_track_id())
         self.rate = max(c.fps for c in room.cameras)
         self._latest: dict[str, tuple[float, MaskFrame]] = {}  # camera -> (arrival monotonic, frame)
         # camera -> the ghost boxes of the masks that arrived since the last step: a frame replaced

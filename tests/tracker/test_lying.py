@@ -233,15 +233,63 @@ def test_a_tall_man_lying_on_a_high_sofa_is_one_track_at_his_torso():
     limit (0.93-1.07 m against 1.0).  Each frame over it made him someone sitting up, whose head end
     is where his upper body was (his legs: his point 0.9 m off), and the race that followed him there
     never found his body while one born on it did: two tracks on him for 42 s of his 40 s lying."""
-    run = run_scenario("lie-sofa-high", 44.0, seed=0)
+    run = run_scenario("lie-sofa-high", 50.0, seed=0)  # and sits up, gets off the sofa (46-48 s)
     lying = _lying_frames(run, ("lying",), 7.0)
     assert len(lying) > 400
     one = [(tracks[0], truth) for t, tracks, truth in lying if len(tracks) == 1]
     assert len(one) >= 0.98 * len(lying), f"{len(lying) - len(one)} of {len(lying)} frames without exactly one track"
     err = [np.linalg.norm(np.subtract([tr["x"], tr["y"], tr["z"]], p["torso"])) for tr, p in one]
     assert np.median(err) < 0.1 and np.percentile(err, 95) < 0.2, np.round(np.percentile(err, [50, 95]), 3)
-    assert run.summary["duplicate_track_s"] <= 1.0, run.summary
+    # sitting up, his legs swing off the sofa 0.85 m from his race (over the cover radius): born on them,
+    # a race was a second track for 1.1 s until he stood (with the lie-down's 0.13 s, 1.2 s in all)
+    assert run.summary["duplicate_track_s"] <= 0.5, run.summary
     assert run.summary["identity_switches"]["ivan"] == 0, run.evaluator.score.switch_log
+
+
+def test_someone_sitting_up_from_a_body_still_claims_its_box():
+    """Someone sitting up from lying: the lying probe no longer finds their body, their race moves to their
+    upper body and their legs stay where the body was; for hold_s the body's box, with the race's column,
+    is where their person is (no birth explained by it, capture keeps it out of its background). Not a
+    race whose top is not rising off the body (lying down onto a body another race found: births on it
+    merge into it, as before)."""
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("lie-sofa-high", seed=0)
+    site = site_for_simulation(sim)
+    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+    p = core.p
+    sat = core.races.found(np.array([[1.5, 3.6, 0.9]]), 0.0, core.rng, core.sigma)
+    sat.top, sat.confirmed, sat.rising_t = 1.3, True, 10.0 + 0.4 * p.body.hold_s
+    box = np.array([0.9, 3.0, 2.3, 4.2])
+    sat.body_seen, sat.body_top = (10.0, np.array([1.8, 3.8]), 0.95, box), 0.95
+
+    def extent(t):
+        c = core._columns(t, np.array([0]))[0]
+        return np.concatenate([c[:, :2].min(axis=0), c[:, :2].max(axis=0)])
+
+    column = np.array([1.5 - p.claim_radius_m, 3.6 - p.claim_radius_m, 1.5 + p.claim_radius_m, 3.6 + p.claim_radius_m])
+    both = np.concatenate([np.minimum(column[:2], box[:2]), np.maximum(column[2:], box[2:])])
+    assert extent(10.0 + 0.5 * p.body.hold_s) == pytest.approx(both)
+    assert extent(10.0 + 2.0 * p.body.hold_s) == pytest.approx(column)
+    sat.rising_t = -np.inf  # its top not rising: a race sinking onto the body
+    assert extent(10.0 + 0.5 * p.body.hold_s) == pytest.approx(column)
+    sat.rising_t, sat.top = 10.0, 0.95 + 0.5 * p.body.hold_rise_m  # rising, but not off the body's level yet
+    assert extent(10.0 + 0.5 * p.body.hold_s) == pytest.approx(column)
+    sat.rising_t, sat.top = 10.0 + 0.4 * p.body.hold_s, 1.3
+    sat.body = np.array([1.0, 3.1, 2.2, 4.1])  # lying now: its body's box alone, as before
+    assert extent(10.0) == pytest.approx(sat.body)
+    # his legs, off the sofa's front 0.8 m from his race: in every view inside the image box it claims
+    sat.body = None
+    claims = core._claims(10.0 + 0.5 * p.body.hold_s)[0]  # (C, 1, 4)
+    legs = np.array([[1.15, 2.95, 0.25, 1.0]])
+    uv = (core.rig.P @ legs.T)  # (C, 3, 1)
+    uv = uv[:, :2, 0] / uv[:, 2:, 0]
+    inside = ((uv >= claims[:, 0, :2]) & (uv <= claims[:, 0, 2:])).all(axis=1)
+    assert inside.all(), inside
+    later = core._claims(10.0 + 2.0 * p.body.hold_s)[0]
+    assert not ((uv >= later[:, 0, :2]) & (uv <= later[:, 0, 2:])).all(axis=1).all()
 
 
 def test_a_body_found_near_the_limit_is_probed_a_little_over_it_unless_its_top_rises():
@@ -256,9 +304,9 @@ def test_a_body_found_near_the_limit_is_probed_a_little_over_it_unless_its_top_r
     core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
     body, p = core.body, core.p.body
     never, recent, old, low = (core.races.found(np.array([[1.0 + k, 2.0, 0.6]]), 0.0, core.rng, core.sigma) for k in range(4))
-    recent.body_seen, recent.body_top = (9.5, np.array([2.0, 2.0]), 1.02), 0.98
-    old.body_seen, old.body_top = (9.5 - 2 * p.hold_s, np.array([3.0, 2.0]), 1.02), 0.98
-    low.body_seen, low.body_top = (9.5, np.array([4.0, 2.0]), 0.3), 0.3  # on the floor: getting up is not held
+    recent.body_seen, recent.body_top = (9.5, np.array([2.0, 2.0]), 1.02, np.array([1.2, 1.8, 2.8, 2.2])), 0.98
+    old.body_seen, old.body_top = (9.5 - 2 * p.hold_s, np.array([3.0, 2.0]), 1.02, np.array([2.2, 1.8, 3.8, 2.2])), 0.98
+    low.body_seen, low.body_top = (9.5, np.array([4.0, 2.0]), 0.3, np.array([3.2, 1.8, 4.8, 2.2])), 0.3  # on the floor: getting up is not held
     limit = body._lying_limit(10.0)
     assert limit == pytest.approx([p.lying_max_top_m, min(0.98 + p.hold_rise_m, p.lying_max_top_m + p.lying_keep_m),
                                    p.lying_max_top_m, p.lying_max_top_m])
@@ -277,7 +325,7 @@ def _two_races_on_a_sofa(young_quality: float):
     came.confirmed = born.confirmed = True
     came.quality, came.top, came.stature, came.stature_samples, came.walked = 0.5, 1.03, 1.6, 30, True
     born.quality, born.top = young_quality, 0.98
-    born.body_seen, born.body_top = (0.0, np.array([1.8, 3.7]), 0.98), 0.98
+    born.body_seen, born.body_top = (0.0, np.array([1.8, 3.7]), 0.98, np.array([1.0, 3.4, 2.6, 4.0])), 0.98
     born.body = np.array([0.2, 3.3, 2.6, 4.1])
     return core, came, born
 

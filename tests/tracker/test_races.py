@@ -71,3 +71,19 @@ def test_paper_values_are_the_defaults():
 def test_bad_parameters_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Races(kwargs["race_size"], np.zeros(3), np.ones(3))
+
+
+def test_the_tracker_service_starts_its_track_ids_somewhere_new_at_each_start():
+    """The alarm follows a fallen person's place by the ids of its tracks: a restarted tracker that began
+    at 1 again made the first person it saw (the carer walking in) the fallen person, whose standing
+    up cancelled the fall. The replay's and the tests' cores still begin at 1."""
+    from services.tracker.service import TRACK_ID_SPAN, first_track_id
+
+    firsts = [first_track_id() for _ in range(64)]
+    assert len(set(firsts)) == 64 and all(1 <= f <= TRACK_ID_SPAN for f in firsts)
+    races = Races(8, np.zeros(3), np.array([4.0, 4.0, 2.5]), first_id=firsts[0])
+    rng = np.random.default_rng(0)
+    a = races.found(np.array([[1.0, 1.0, 1.0]]), 0.0, rng, np.full(3, 0.05))
+    b = races.found(np.array([[3.0, 3.0, 1.0]]), 0.0, rng, np.full(3, 0.05))
+    assert (a.id, b.id) == (firsts[0], firsts[0] + 1)
+    assert Races(8, np.zeros(3), np.array([4.0, 4.0, 2.5])).found(np.array([[1.0, 1.0, 1.0]]), 0.0, rng, np.full(3, 0.05)).id == 1
