@@ -304,14 +304,17 @@ class AlarmEngine:
         """A new track: does it carry on an open zone alarm, or is it the person of a place left without a track?
 
         A track whose id the place followed (after a restart), or one born since the place was left
-        and next to it (``adopt_radius_m``, within ``lost_track_hold_s``), follows that person:
-        when it stays up, they got up. Someone else who was already being tracked walking past does not.
+        (within ``lost_track_hold_s``), each next to it (``adopt_radius_m``), follows that person:
+        when it stays up, they got up. Someone else who was already being tracked walking past does
+        not, nor a track of that id elsewhere (a tracker that restarted gives new ids, see
+        ``services/tracker/service.py``; one that gave the same again would have made the carer
+        walking in the fallen person).
         """
-        for a in self.alarms.values():
-            if a.room == room and a.track_id == tr.id and a.kind == "zone" and a.zone:
+        for a in self.alarms.values():  # not one of a risky zone the site no longer has (it is closed by a person)
+            if a.room == room and a.track_id == tr.id and a.kind == "zone" and a.zone and rs.zones.risky_zone(a.zone) is not None:
                 w.zone_alarm[a.zone] = a.alarm_id
         left = [inc for inc in rs.incidents if inc.lost_at is not None]
-        same = [inc for inc in left if tr.id in inc.track_ids]
+        same = [inc for inc in left if tr.id in inc.track_ids and inc.dist(tr.x, tr.y) <= self.rule.adopt_radius_m]
         born_after = [inc for inc in left if tr.age_s <= t - inc.lost_at + 1.0 and t - inc.lost_at <= self.rule.lost_track_hold_s
                       and inc.dist(tr.x, tr.y) <= self.rule.adopt_radius_m]
         pick = same[0] if same else min(born_after, key=lambda inc: inc.dist(tr.x, tr.y), default=None)
@@ -426,7 +429,7 @@ class AlarmEngine:
         for zid, aid in list(w.zone_alarm.items()):
             if aid not in self.alarms:
                 del w.zone_alarm[zid]
-            elif rs.zones.risky_zone(zid).contains(x, y):
+            elif (zone := rs.zones.risky_zone(zid)) is not None and zone.contains(x, y):
                 w.zone_out_since.pop(zid, None)
             elif t - w.zone_out_since.setdefault(zid, t) >= self.rule.getup_s:
                 out.append(self._close(aid, t, "resolved", f"left risky zone {zid}"))

@@ -159,5 +159,6 @@ class ZoneMap:
     def risky_zones(self, x: float, y: float, t: float) -> set[str]:
         return {z.zone.id for z in self.risky if z.contains(x, y) and z.active(t)}
 
-    def risky_zone(self, zone_id: str) -> ActiveZone:
-        return next(z for z in self.risky if z.zone.id == zone_id)
+    def risky_zone(self, zone_id: str) -> ActiveZone | None:
+        """The risky zone ``zone_id``; None where the site has none of that id (an alarm restored from before an edit)."""
+        return next((z for z in self.risky if z.zone.id == zone_id), None)

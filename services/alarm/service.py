@@ -17,7 +17,6 @@ from __future__ import annotations
 import logging
 import sqlite3
 import threading
-import time
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -26,7 +25,9 @@ from fastapi import FastAPI
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from services.common import keys, secrets
+from services.common.clock import Stamps, SteadyClock
 from services.common.config.site import BusConfig, Site
+from services.common.messages import ServiceStatus
 from services.common.schema import ALARM_KINDS, CameraState, Tracks
 from services.common.service import Service, fail_start
 from services.dashboard import mount as mount_dashboard
@@ -57,8 +58,11 @@ class AlarmService(Service):
     tokens = ("api_token",)
 
     def __init__(self, site: Site, host: str | None = None, port: int | None = None, data_dir: str | Path | None = None,
-                 bus_cfg: BusConfig | None = None, clock: Callable[[], float] = time.time):
-        self.clock = clock
+                 bus_cfg: BusConfig | None = None, clock: Callable[[], float] | None = None):
+        # the rules' clock never steps (services/common/clock.py); the trackers' and cameras' times are put on it
+        self.clock = clock or SteadyClock()
+        clock = self.clock
+        self.stamps = Stamps()
         self.engine = AlarmEngine(site)
         try:
             self.store = AlarmStore(Path(data_dir or site.storage.data_dir) / "alarms.db")
@@ -75,6 +79,7 @@ class AlarmService(Service):
         self._probe_at = 0.0
         self.watch = RoomWatch(site, clock(), next_seq=count)
         self.notify_alive: dict[str, bool] = {}  # notify instance -> alive (Zenoh liveliness)
+        self.notify_reasons: list[str] = []  # why notify said it is not ready, in its last status (empty: ready)
         wcfg = site.reliability.watching
         self.heartbeat = Heartbeat(wcfg.heartbeat_url, wcfg.heartbeat_period_s, wcfg.heartbeat_timeout_s)
         self._closed = False
@@ -95,6 +100,8 @@ class AlarmService(Service):
         self.bus.subscribe(keys.all_tracks(self.site.site), self._on_tracks, Tracks, maxsize=1024)
         self.bus.subscribe(keys.all_camera_states(self.site.site), self._on_camera_state, CameraState)
         self.dashboard.subscribe(tracks=False, camera_states=False)  # it gets those from the handlers below
+        # what notify says of itself: one that cannot reach anybody (every SMS and call failing) pauses the heartbeat
+        self.bus.subscribe(keys.status(self.site.site, "notify", "main"), self._on_notify_status, ServiceStatus)
         try:  # whether notify is there: without it nobody would hear of a fall, so the heartbeat pauses
             self.bus.follow_alive(self.site.site, "notify", self.notify_alive)
         except Exception as exc:  # noqa: BLE001 - the heartbeat then pauses: loud outside, never silent
@@ -129,7 +136,9 @@ class AlarmService(Service):
             open_alarms = [a.alarm_id for a in self.engine.open_alarms()]
         return {
             "alarms": {"open": open_alarms, "changes": dict(self.changes), "published": dict(self.published)},
-            "inputs": {"rejected": dict(self.rejected), "out_of_order_samples": self.engine.dropped_samples},
+            "inputs": {"rejected": dict(self.rejected), "out_of_order_samples": self.engine.dropped_samples,
+                       "clock_steps": self.stamps.steps},
+            "clock": {"wall_minus_steady_s": round(self.clock.offset(), 3) if hasattr(self.clock, "offset") else None},
             "store": {"path": self.store.path, "error": self.store_error, "held": len(self._held), "failures": self.store_failures,
                       "failing_since": self.store_failed_at},
             "watching": self.watch.status(),
@@ -175,9 +184,15 @@ class AlarmService(Service):
             log.warning("alarm: dropped a tracks message on %s: %s", key, why)
             return
         with self._lock:
-            self.watch.tracks(room, self.clock())
+            now = self.clock()
+            t = self.stamps.at(key, msg.t_ns / 1e9, now)
+            self.observe(room, t, msg.track_list(), msg.lost_list())
+            # watched once the rules took it in: a message they fail on (raising here, counted by the bus) is no watching
+            self.watch.tracks(room, now)
         self.dashboard.on_tracks(key, msg)
-        self.observe(room, msg.t_ns / 1e9, msg.track_list(), msg.lost_list())
+
+    def _on_notify_status(self, key: str, msg: ServiceStatus) -> None:
+        self.notify_reasons = [] if msg.ready else (list(msg.reasons) or ["not ready"])
 
     def _on_camera_state(self, key: str, msg: CameraState) -> None:
         self.dashboard.on_camera_state(key, msg)
@@ -185,7 +200,7 @@ class AlarmService(Service):
         room, camera = p[2], p[4]
         with self._lock:
             try:
-                changes = self.engine.camera_state(room, camera, msg.t_ns / 1e9, msg.state)
+                changes = self.engine.camera_state(room, camera, self.stamps.at(key, msg.t_ns / 1e9, self.clock()), msg.state)
             except KeyError:
                 self.rejected["camera-state: unknown camera"] += 1
                 return
@@ -246,6 +261,8 @@ class AlarmService(Service):
             return problems[0]
         if not any(self.notify_alive.values()):
             return "notify is not running (nobody would be told of a fall)"
+        if self.notify_reasons:
+            return f"notify is not ready: {self.notify_reasons[0]}"
         return None
 
     def _beater(self) -> None:

@@ -6,7 +6,9 @@ import yaml
 
 from helpers.procs import free_port
 from services.common import keys
+from services.alarm.service import AlarmService
 from services.common.bus import Bus
+from services.common.config import load_site
 from services.common.schema import AlarmEvent, Tracks
 
 from .streams import Person, example_dict, stream
@@ -88,3 +90,30 @@ def feed(peer):
     yield start
     for f in feeders:
         f.close()
+
+
+class FakeClock:
+    """A clock a test moves by hand."""
+
+    def __init__(self, t: float):
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture
+def bare_alarm(tmp_path):
+    """An AlarmService of the example site on a hand-moved clock, not started (no bus, no HTTP): what its
+    bus handlers do, called directly; its changes land in ``svc.emitted`` instead of the store and the bus."""
+    def make(**fall):
+        data = example_dict()
+        data["storage"] = {"data_dir": str(tmp_path / "data")}
+        data["rules"]["fall"].update(fall)
+        (tmp_path / "site.yaml").write_text(yaml.safe_dump(data))
+        clock = FakeClock(1_800_000_000.0)
+        svc = AlarmService(load_site(tmp_path / "site.yaml"), data_dir=tmp_path / "data", clock=clock)
+        svc.emitted = []
+        svc._emit = svc.emitted.extend
+        return svc, clock
+    return make

@@ -283,6 +283,22 @@ def test_restored_suspected_alarm_is_confirmed_on_time_and_relinks_to_its_track(
     assert new and new[0].alarm_id != sus[0].alarm_id
 
 
+def test_a_track_of_a_restored_places_id_elsewhere_in_the_room_is_not_its_person():
+    """After a restart a place follows the ids of its tracks; a track of such an id far from it (the
+    carer walking in, had a restarted tracker given the same ids again) does not carry it, and its
+    standing up does not end the fall: it is confirmed at the dwell."""
+    site = make_site(dwell_s=20.0)
+    first = AlarmEngine(site)
+    sus = run(first, stream([Person(1, MID, fall(at=2.0))], until=6.0))
+    assert states(sus) == ["suspected"]
+    second = AlarmEngine(site)
+    second.restore([sus[0]], next_seq=1)
+    carer = (MID[0] + 2.8, MID[1])
+    changes = run(second, stream([Person(1, carer, [(0.0, STANDING)])], until=40.0), t0=8.0)
+    assert states(changes) == ["confirmed"] and changes[0].alarm_id == sus[0].alarm_id
+    assert second.rooms["living"].watches[1].incident is None
+
+
 def test_a_fast_dip_that_does_not_stay_on_the_floor_is_withdrawn(engine):
     # a quick deep bend: 0.6 m down in half a second, a moment below the threshold, then crouching
     knots = [(0.0, STANDING), (2.0, STANDING), (2.5, 0.35), (2.8, 0.35), (3.0, 0.55)]

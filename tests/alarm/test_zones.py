@@ -197,3 +197,18 @@ def test_after_a_start_with_nobody_ever_seen_inactivity_counts_from_the_start(en
     engine.watch_from_start(at(2026, 12, 14, 15, 0))  # somebody was seen: the start is no sighting
     [again] = engine.tick(at(2026, 12, 14, 18, 1))
     assert "last in bedroom" in again.reason
+
+
+def test_a_restored_zone_alert_of_a_zone_the_site_no_longer_has_does_not_stop_the_rules():
+    """The front-door zone was removed from the site file while its alert was open: the restored alert
+    stays open (a person closes it), and the room's other tracks are still read (a fall is raised)."""
+    from services.alarm.lifecycle import AlarmChange
+
+    site = make_site(zones={"living": []})
+    engine = AlarmEngine(site)
+    old = AlarmChange(alarm_id="zone-living-20270101T010000Z-5", kind="zone", state="confirmed", room="living", started=0.0,
+                      reason="in risky zone front-door for 10 s", track_id=1, x=4.5, y=0.4, z=1.1, zone="front-door", t=0.0)
+    engine.restore([old], next_seq=5)
+    changes = run(engine, stream([Person(1, (3.0, 1.0), [(0.0, STANDING)]), Person(2, (2.5, 1.5), fall(at=5.0))], until=12.0), t0=100.0)
+    assert [(c.kind, c.state) for c in changes] == [("fall", "suspected")]
+    assert [a.alarm_id for a in engine.open_alarms() if a.kind == "zone"] == [old.alarm_id]
