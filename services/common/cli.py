@@ -55,6 +55,8 @@ def _check(args) -> int:
         return 1
     cams = sum(len(r.cameras) for r in site.rooms)
     print(f"{args.file}: OK (site {site.site}: {len(site.rooms)} room(s), {cams} camera(s), {len(site.contacts)} contact(s))")
+    for line in site.untold():  # valid, but notify will not be ready
+        print(f"  WARNING {line}")
     return 0
 
 

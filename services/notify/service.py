@@ -74,6 +74,15 @@ def loopback(scope: dict) -> bool:
         return False
 
 
+UNREACHED = ("failed", "undelivered", "busy", "no-answer", "canceled")  # the provider's delivery states that reached nobody
+
+
+def reached(row: Row) -> bool:
+    """Whether an outbox row reached its contact as far as notify knows: sent (or logged in a dry run),
+    and no status callback saying it was not delivered or answered."""
+    return row.state == "dry-run" or (row.state == "sent" and (row.delivery or "") not in UNREACHED)
+
+
 class NotifyService(Service):
     name = "notify"
     tokens = ("api_token",)
@@ -149,7 +158,28 @@ class NotifyService(Service):
         if self.outbox_error:
             return [f"outbox: cannot write {self.outbox.path} ({self.outbox_error}); {len(self._held)} notification(s) "
                     "sent from memory, not yet recorded"]
-        return []
+        return self.site.untold() + self._untold()
+
+    def _untold(self) -> list[str]:
+        """A confirmed alarm of an escalating kind that nobody was reached of, a contact's time to answer
+        (``step_timeout_s``) after it was confirmed or once its escalation is exhausted: every SMS and call
+        failed (a released sender number, revoked credentials, every number refused, Twilio unreachable)."""
+        now = self.clock()
+        with self._lock:
+            cases = [c for c in self.core.open_cases() if c.mode == "escalate" and c.state == "confirmed"
+                     and (c.exhausted or now - c.confirmed_at >= self.site.escalation.step_timeout_s)]
+        out = []
+        for c in cases:
+            try:
+                rows = [r for r in self.outbox.rows(c.alarm_id) if r.purpose == "alarm"]
+            except (sqlite3.Error, OutboxError) as exc:
+                out.append(f"outbox: cannot be read ({exc})")
+                break
+            if not any(reached(r) for r in rows):
+                errors = sorted({r.error for r in rows if r.error})
+                out.append(f"nobody was reached of alarm {c.alarm_id} ({c.kind}, room {c.room}): "
+                           f"{len(rows)} notification(s), none delivered" + (f" ({'; '.join(errors)[:200]})" if errors else ""))
+        return out
 
     def protected(self, scope: dict) -> bool:
         path = scope.get("path", "")

@@ -1,4 +1,5 @@
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,24 @@ def test_example_site_is_valid_and_loads_its_calibration_files():
 def test_config_check_cli_accepts_the_example(capsys):
     assert main(["config", "check", str(EXAMPLE)]) == 0
     assert "OK" in capsys.readouterr().out
+
+
+def test_config_check_warns_of_a_site_that_would_tell_nobody_of_a_fall(tmp_path, capsys):
+    """Valid, but nobody would hear of a fall: no contacts, or falls (or rooms nobody watches) ignored.
+    The check says so (and notify is not ready with such a site)."""
+    assert "WARNING" not in (main(["config", "check", str(EXAMPLE)]), capsys.readouterr().out)[1]
+    data = example()
+    data["contacts"] = []
+    data["escalation"] = {"policies": {"fall": {"mode": "ignore"}, "not_watching": {"mode": "ignore"}}}
+    shutil.copytree(EXAMPLE.parent / "calibration", tmp_path / "calibration")
+    lonely = tmp_path / "site.yaml"
+    lonely.write_text(yaml.safe_dump(data))
+    assert main(["config", "check", str(lonely)]) == 0
+    out = capsys.readouterr().out
+    assert "WARNING contacts: none, so nobody would be told of a fall" in out
+    assert "WARNING escalation.policies.fall.mode is ignore, so nobody would be told of a fall" in out
+    assert "WARNING escalation.policies.not_watching.mode is ignore, so nobody would be told of a room nobody watches" in out
+    assert load_site(lonely).untold() and not load_site(EXAMPLE).untold()
 
 
 def test_three_mistakes_are_all_reported_with_their_paths(tmp_path, capsys):

@@ -99,6 +99,47 @@ def test_an_invalid_number_is_recorded_and_escalated_past_without_waiting_for_th
     assert rows_by(srv.url, "fall-1", contact="neighbour")[0]["step"] == "1"
 
 
+def test_a_confirmed_fall_nobody_could_be_reached_of_makes_notify_not_ready(world):
+    """Every SMS and call refused (a released sender number, a trial account, every number unsubscribed):
+    the escalation is exhausted with nobody told; notify says so on /readyz (and on the bus, where the
+    alarm service pauses the heartbeat), instead of staying ready."""
+    start, fake, _, pub = world
+    fake.invalid.update({DAUGHTER, NEIGHBOUR})
+    srv = start(escalation={"step_timeout_s": 60})
+    pub.publish_until(fall("confirmed"), lambda: httpx.get(f"{srv.url}/readyz", timeout=5).status_code == 503, timeout=20)
+    reasons = httpx.get(f"{srv.url}/readyz", timeout=5).json()["reasons"]
+    assert any(r.startswith("nobody was reached of alarm fall-1 (fall, room living)") for r in reasons), reasons
+    assert fake.created() == [] and all(r["state"] == "failed" for r in notifications(srv.url, "fall-1"))
+
+
+def test_a_site_whose_falls_nobody_would_hear_of_is_not_ready(tmp_path, notify_router, no_secrets):
+    """Valid (config check warns), but falls set to be ignored, or no contacts: notify is not ready."""
+    with FakeTwilio() as fake, AlarmApiStub() as api:
+        data = notify_site(tmp_path, notify_router, fake, api, free_port(), {"policies": {"fall": {"mode": "ignore"}}})
+        svc = NotifyService(make_site(data))
+        try:
+            assert svc.readiness() == ["escalation.policies.fall.mode is ignore, so nobody would be told of a fall"]
+        finally:
+            svc.outbox.close()
+        data["escalation"].pop("policies")
+        data["contacts"] = []
+        svc = NotifyService(make_site(data))
+        try:
+            assert svc.readiness() == ["contacts: none, so nobody would be told of a fall"]
+        finally:
+            svc.outbox.close()
+
+
+def test_a_fall_someone_was_told_of_leaves_notify_ready_after_the_step_timeout(world):
+    start, fake, _, pub = world
+    srv = start(escalation={"step_timeout_s": 0.5})
+    pub.publish_until(fall("confirmed"), lambda: fake.created("Messages", DAUGHTER), timeout=10)
+    wait_until(lambda: rows_by(srv.url, "fall-1", channel="sms", delivery="delivered"))
+    wait_until(lambda: fake.created("Messages", NEIGHBOUR), timeout=10)  # nobody pressed 1: the next contact
+    r = httpx.get(f"{srv.url}/readyz", timeout=5)
+    assert r.status_code == 200, r.json()
+
+
 def test_pressing_1_on_the_call_acknowledges_through_the_alarm_service_and_stops_the_escalation(world):
     start, fake, alarm_api, pub = world
     fake.answer[DAUGHTER] = "1"

@@ -161,3 +161,24 @@ def test_the_heartbeat_waits_for_notify_nobody_would_hear_of_a_fall_without_it(t
                 assert asrv.get("/status").json()["heartbeat"]["paused"] is None
     finally:
         house.close()
+
+
+def test_the_heartbeat_pauses_while_notify_says_it_reached_nobody_of_an_alarm(tmp_path, router, service_env, monitor):
+    """Notify running but every SMS and call of a confirmed fall failing (its /readyz and its status on
+    the bus say so): the outside monitor stops hearing the heartbeat, so its owner is told."""
+    site = load_site(service_site(tmp_path, router, watching={"heartbeat_url": monitor.url, "heartbeat_period_s": 1.0}))
+    alarm, notify = AlarmService(site), NotifyService(site)
+    house = House(router, site)
+    try:
+        with ServerThread(alarm) as asrv, ServerThread(notify):
+            wait_until(lambda: len(monitor.hits) >= 2, timeout=20)
+            untold = "nobody was reached of alarm fall-living-1 (fall, room living): 4 notification(s), none delivered"
+            notify.readiness = lambda: [untold]
+            wait_until(lambda: asrv.get("/status").json()["heartbeat"]["paused"] == f"notify is not ready: {untold}", timeout=10)
+            hits = len(monitor.hits)
+            time.sleep(2.5)
+            assert len(monitor.hits) <= hits + 1  # one already on its way
+            notify.readiness = lambda: []
+            wait_until(lambda: len(monitor.hits) >= hits + 3, timeout=15)
+    finally:
+        house.close()

@@ -195,6 +195,18 @@ class Site(Model):
                 raise ValueError(f"{what} ids must be unique (repeated: {', '.join(dup)})")
         return self
 
+    def untold(self) -> list[str]:
+        """What in this site means nobody would be told of a fall or of a room nobody watches (the site
+        is valid, but notify is not ready and ``eldercare config check`` warns)."""
+        out = []
+        if not self.contacts:
+            out.append("contacts: none, so nobody would be told of a fall")
+        for kind in ("fall", "not_watching"):
+            if self.escalation.policies[kind].mode == "ignore":
+                out.append(f"escalation.policies.{kind}.mode is ignore, so nobody would be told of "
+                           + ("a fall" if kind == "fall" else "a room nobody watches"))
+        return out
+
     def room(self, room_id: str) -> Room:
         for r in self.rooms:
             if r.id == room_id:
