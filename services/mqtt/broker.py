@@ -29,7 +29,7 @@ AUTH_CODES = {4, 5, 134, 135}  # MQTT 3.1.1: bad user name or password, not auth
 
 class Broker:
     def __init__(self, cfg: MqttConfig, client_id: str, will_topic: str, password: str | None, base_dir: Path = Path("."),
-                 on_connect: Callable[[], None] | None = None, on_message: Callable[[str, bytes], None] | None = None):
+                 on_connect: Callable[[], None] | None = None, on_message: Callable[[str, bytes, bool], None] | None = None):
         self.cfg, self.where = cfg, f"{cfg.host}:{cfg.broker_port}"
         self.will_topic = will_topic
         self.on_connect, self.on_message = on_connect, on_message
@@ -133,7 +133,7 @@ class Broker:
     def _on_message(self, client, userdata, msg) -> None:
         if self.on_message:
             try:
-                self.on_message(msg.topic, msg.payload)
+                self.on_message(msg.topic, msg.payload, bool(msg.retain))  # retained: stored by the broker, not sent now
             except Exception:  # a bug in a handler must not stop paho's loop
                 log.exception("mqtt: handler for %s failed", msg.topic)
 

@@ -148,8 +148,11 @@ class HomeState:
                 if a["state"] in OPEN and a["kind"] in kinds and (room is None or a["room"] == room)]
 
     def to_acknowledge(self, room: str) -> list[str]:
-        """The alarms the room's Acknowledge button acknowledges: its open ones nobody answered yet."""
-        return [a["alarm_id"] for a in self.open_alarms(room) if a["state"] in ("suspected", "confirmed")]
+        """The alarms the room's Acknowledge button acknowledges: its confirmed ones nobody answered yet.
+
+        Not a suspected one: acknowledged, it is never confirmed, so nobody is told, and Home Assistant
+        does not say who pressed (a broker lets many devices publish; an automation may press it)."""
+        return [a["alarm_id"] for a in self.open_alarms(room) if a["state"] == "confirmed"]
 
     def service_online(self, service: str, instance: str, now: float) -> bool:
         s = self.services.get((service, instance))

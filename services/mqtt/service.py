@@ -199,7 +199,7 @@ class MqttBridge(Service):
             self._resync = True
             self._wake.notify_all()
 
-    def _on_broker_message(self, topic: str, payload: bytes) -> None:  # paho's thread
+    def _on_broker_message(self, topic: str, payload: bytes, retained: bool = False) -> None:  # paho's thread
         if self.topics.is_own_config(topic):
             if payload and topic not in self._configs:
                 # a room or camera renamed or removed from the site file: an empty retained config deletes
@@ -218,6 +218,9 @@ class MqttBridge(Service):
             return
         if payload.strip() != PRESS.encode():
             log.warning("mqtt: ignored %r on %s (the Acknowledge button sends %s)", payload[:40], topic, PRESS)
+            return
+        if retained:  # a press kept by the broker would acknowledge whatever is open at each reconnect
+            log.warning("mqtt: ignored a retained %s on %s (a press is sent, not kept)", PRESS, topic)
             return
         try:
             self._presses.put_nowait((room, self.clock()))

@@ -61,8 +61,13 @@ def test_a_fall_is_seen_in_home_assistant_and_its_acknowledge_button_acknowledge
     peer = Peer(router)
     events = Events(peer.bus, "grandma-flat")
     alarm, bridge = AlarmService(site), MqttBridge(site)
+    # a press the broker kept (retained) is handed to the bridge at each (re)connect: no press
+    ha.publish(f"{ROOM}/ack", "PRESS", retain=True)
     with ServerThread(alarm) as asrv, ServerThread(bridge) as bsrv:
         wait_until(lambda: bridge_ready(bsrv), timeout=20)
+        time.sleep(0.5)
+        assert bridge.presses == 0
+        ha.publish(f"{ROOM}/ack", "", retain=True)  # an empty retained message deletes it
         # discovery: every config retained and accepted by Home Assistant's documented schema
         wait_until(lambda: len(discovered(ha)) == len(bridge.discovery))
         configs = discovered(ha)
@@ -97,6 +102,10 @@ def test_a_fall_is_seen_in_home_assistant_and_its_acknowledge_button_acknowledge
         assert sus.x is not None and sus.y is not None  # the bus event carries where she is; MQTT must not
         assert ha.get(f"{ROOM}/fall") == "ON"
         assert ha.get(f"{ROOM}/people") == "1"
+        # a press while it is only suspected acknowledges nothing: it goes on to be confirmed (nobody told yet,
+        # and any client of the broker can press)
+        ha.publish(f"{ROOM}/ack", "PRESS")
+        wait_until(lambda: "nothing to acknowledge" in (ha.json(f"{ROOM}/ack/result") or {}).get("result", ""), timeout=10)
         wait_until(lambda: ha.get(f"{ROOM}/alarm") == "confirmed", timeout=dwell + 10)
         states = [p.decode() for t, p in ha.all if t == f"{ROOM}/alarm"]
         assert states[-3:] == ["none", "suspected", "confirmed"] or states[-2:] == ["suspected", "confirmed"], states

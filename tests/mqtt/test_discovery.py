@@ -159,16 +159,22 @@ def test_a_fall_turns_the_sensor_on_and_the_state_goes_suspected_confirmed_ackno
     assert home.states(T0 + 5)["eldercare/grandma-flat/room/living/alarm"] == "none"
 
 
-def test_the_button_acknowledges_only_alarms_nobody_answered_and_the_state_shows_the_most_urgent():
+def test_the_button_acknowledges_only_confirmed_alarms_nobody_answered_and_the_state_shows_the_most_urgent():
+    """Not a suspected one: acknowledged, it would never be confirmed, and nobody would be told (any
+    client of the broker can press; Home Assistant does not say who)."""
     site = make_site()
     home = HomeState(site, site.mqtt, started=T0)
     home.alarm(alarm("acknowledged", T0 + 1, alarm_id="fall-living-1"))
     home.alarm(alarm("suspected", T0 + 2, kind="zone", alarm_id="zone-living-2"))
     home.alarm(alarm("confirmed", T0 + 3, kind="camera_offline", alarm_id="cam-living-3"))
     home.alarm(alarm("confirmed", T0 + 3, kind="inactivity", room="bedroom", alarm_id="inactivity-bedroom-4"))
-    assert home.to_acknowledge("living") == ["zone-living-2"]
+    assert home.to_acknowledge("living") == []
+    assert home.states(T0 + 4)["eldercare/grandma-flat/room/living/alarm"] == "suspected"
+    home.alarm(alarm("confirmed", T0 + 3.5, alarm_id="fall-living-5"))
+    assert home.to_acknowledge("living") == ["fall-living-5"]
+    assert home.to_acknowledge("bedroom") == ["inactivity-bedroom-4"]
     s = home.states(T0 + 4)
-    assert s["eldercare/grandma-flat/room/living/alarm"] == "suspected"
+    assert s["eldercare/grandma-flat/room/living/alarm"] == "confirmed"
     assert s["eldercare/grandma-flat/room/bedroom/alarm"] == "confirmed"
     assert s["eldercare/grandma-flat/site/inactivity"] == "ON"
     assert json.loads(s["eldercare/grandma-flat/site/inactivity/attributes"])["rooms"] == ["bedroom"]
