@@ -5,7 +5,10 @@ States (published as :class:`~services.common.schema.CameraState`):
 - ``online``: frames arrive;
 - ``reconnecting``: the source was lost (read error, closed stream, or a read blocked for more
   than ``stall_timeout_s``) and is being reopened;
-- ``offline``: it cannot be opened (the reason says why), or a file ended without ``loop``.
+- ``offline``: it cannot be opened (the reason says why), a file ended without ``loop``, or every
+  frame of the last ``frozen_s`` was the same image to the last pixel (the camera, its encoder or
+  driver hung: a sensor's noise makes two frames of a real camera differ); frames still flow and it
+  is online again with the first one that differs.
 
 Reopening backs off from ``reconnect_backoff_s[0]`` doubling to ``reconnect_backoff_s[1]``, and
 starts again from the first delay once a frame arrives.  A read that blocks longer than the
@@ -74,6 +77,8 @@ class CameraFeed:
         self._origin: float | None = None  # wall time of media time 0 (files and simulations read fast)
         self._delay = params.reconnect_backoff_s[0]
         self._logged: tuple[str, float] = ("", 0.0)
+        self._previous: np.ndarray | None = None  # the last frame's image ...
+        self._same_since: float | None = None  # ... and since when (monotonic) every frame was that image
 
     # ------------------------------------------------------------- reporting
     @property
@@ -202,7 +207,10 @@ class CameraFeed:
         self._last_frame = now
         self._times.append(now)
         self._delay = self.params.reconnect_backoff_s[0]
-        self._set("online", "")
+        if self._frozen(image, now):
+            self._set("offline", f"frozen: the same image for over {self.params.frozen_s:g} s (the camera, its encoder or its driver hung)")
+        else:
+            self._set("online", "")
         frame = Frame(image, t, self.frames)
         with self._cond:
             if src.live:
@@ -213,6 +221,19 @@ class CameraFeed:
                     self._cond.wait(0.1)
             self._slot = frame
             self._cond.notify_all()
+
+    def _frozen(self, image: np.ndarray, now: float) -> bool:
+        """Whether every frame for ``frozen_s`` up to this one was this image (a sparse grid first: a live
+        camera's frames differ there at once)."""
+        prev, self._previous = self._previous, image
+        same = (prev is not None and prev is not image and prev.shape == image.shape  # (a buffer the source reuses: not comparable)
+                and np.array_equal(prev[::7, ::7], image[::7, ::7])
+                and np.array_equal(prev, image))
+        if not same:
+            self._same_since = None
+            return False
+        self._same_since = now if self._same_since is None else self._same_since
+        return now - self._same_since >= self.params.frozen_s
 
     def take(self, timeout: float = 0.5) -> Frame | None:
         """The next frame for the processor (None when none came within ``timeout``)."""

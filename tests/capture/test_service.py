@@ -141,6 +141,35 @@ def test_a_camera_that_stops_sending_is_detected_as_stalled_and_reopened(router,
         cam.stop()
 
 
+def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_changes(router, make_site):
+    """A hung encoder or driver can go on sending its last frame: frames arrive, nothing is seen. Every
+    frame the same image to the last pixel for frozen_s: offline (the alarm side then counts the
+    camera as not watching); online again with the first frame that differs."""
+    from tests.capture.conftest import FAST
+
+    walking, frozen = walking_frames(), {"on": False}
+    still = walking(0)
+    cam = MjpegServer(lambda i: still if frozen["on"] else walking(i), fps=15).start()
+    site, _ = make_site(cam.url, capture={**FAST, "frozen_s": 1.5})
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    listener = Listener(router)
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+            time.sleep(2.0)
+            assert svc.feed.state == "online"  # a moving scene: never the same image
+            frozen["on"] = True
+            wait_until(lambda: svc.feed.state == "offline", timeout=10)
+            assert svc.feed.reason.startswith("frozen: the same image for over 1.5 s")
+            wait_until(lambda: any(m.state == "offline" and "frozen" in m.reason for m in listener.states), timeout=10)
+            assert srv.get("/readyz").status_code == 503
+            frozen["on"] = False
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+    finally:
+        listener.close()
+        cam.stop()
+
+
 def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):
     cam = MjpegServer(walking_frames(), fps=20).start()
     site, _ = make_site(cam.url)

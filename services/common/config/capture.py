@@ -23,6 +23,7 @@ class CaptureParams(Model):
     hist_grid: tuple[int, int] = Field((8, 6), description="Cells (columns, rows) of the coarse HSV histograms for colour learning.")
     stall_timeout_s: float = Field(5.0, gt=0.0, description="No frame for this long: the source is stalled and is reopened.")
     reconnect_backoff_s: tuple[float, float] = Field((0.5, 30.0), description="Reconnect backoff: first and largest delay in seconds.")
+    frozen_s: float = Field(60.0, gt=0.0, description="Every frame for this long the same image to the last pixel: the camera, its encoder or its driver hung (a live sensor's noise makes frames differ; a compressed stream repeats a still scene for at most a group of pictures, a few seconds); the camera is reported offline until a frame differs.")
     # ---- additions of the capture service (issue 4); defaults keep the paper's behaviour
     follow_light: float = Field(
         0.03, ge=0.0, le=0.3, description="Light that drifts (clouds, a lamp warming up): when the frame's per-channel gain against the background (median ratio over a sparse grid) is off 1 by more than this share, the frame is scaled back to the background's light before anything is compared with it, and its colours are those of the scaled frame. Larger jumps (lighting_gain_change) re-learn the background instead. 0: off."
