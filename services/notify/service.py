@@ -37,6 +37,7 @@ from typing import Any, Callable, Iterable
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from services.common import keys
+from services.common.clock import SteadyClock
 from services.common.config.site import BusConfig, Site
 from services.common.schema import AlarmEvent
 from services.common.secrets import SecretError, describe, secret
@@ -88,10 +89,11 @@ class NotifyService(Service):
     tokens = ("api_token",)
 
     def __init__(self, site: Site, host: str | None = None, port: int | None = None, data_dir: str | Path | None = None,
-                 bus_cfg: BusConfig | None = None, clock: Callable[[], float] = time.time):
+                 bus_cfg: BusConfig | None = None, clock: Callable[[], float] | None = None):
         # everything metric_families reads exists before the base class registers the collector
         self.cfg = site.notify
-        self.clock = clock
+        # escalation steps and retries wait on a clock that never steps (an NTP step back held them for as long)
+        self.clock = clock = clock or SteadyClock()
         self.texts = Texts(self.cfg.languages, site.timezone)
         places = {r.id: (frozenset(z.id for z in r.zones), frozenset(c.id for c in r.cameras)) for r in site.rooms}
         self.core = Escalator(site.contacts, site.escalation, self.texts, {r.id: r.name or r.id for r in site.rooms}, self.cfg.resident,
