@@ -25,7 +25,7 @@ def test_sources_opened_apart_with_one_epoch_show_the_moment_of_the_world():
     b = SimSource(f"sim://fall-forward?epoch={epoch}#cam2")  # opened later, as a container started later
     read_now(b, epoch)
     read_now(a, epoch)
-    assert b.t >= 3.5
+    assert b.t >= 3.5 - 1.0 / FPS  # the frame of the moment: frames are 1/FPS apart (read_now's bound)
 
 
 def test_a_slow_reader_skips_frames_instead_of_falling_behind_the_world():
@@ -34,7 +34,7 @@ def test_a_slow_reader_skips_frames_instead_of_falling_behind_the_world():
     read_now(src, epoch)
     time.sleep(1.0)  # a capture busy for a second: a live camera went on
     read_now(src, epoch)
-    assert src.t >= 1.0
+    assert src.t >= 1.0 - 1.0 / FPS
 
 
 def test_a_looping_source_on_the_wall_clock_wraps_at_the_scenario_end():
