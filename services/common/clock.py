@@ -36,10 +36,11 @@ class Stamps:
     """A sender's message times on the receiver's clock.
 
     A message sent at ``sent`` (the sender's clock) and received at ``now`` (the receiver's) is at
-    ``sent + offset``, where offset is the sender's clock against the receiver's as last measured;
-    it is measured again when a message's own offset differs from it by more than ``jump_s`` (the
-    sender's clock stepped, or a message's time is nonsense). Never later than ``now``, and never
-    earlier than the last time given for the same sender."""
+    ``sent + offset``, where offset is the sender's clock against the receiver's as measured by its
+    least delayed message: a message's own offset replaces it when it is smaller (less delay on the
+    way) or larger by more than ``jump_s`` (the sender's clock stepped back, or a message's time is
+    nonsense); a message delayed by less than that keeps its place in time. Never later than
+    ``now``, and never earlier than the last time given for the same sender."""
 
     jump_s: float = 2.0
     _offset: dict[str, float] = field(default_factory=dict)
@@ -49,8 +50,8 @@ class Stamps:
     def at(self, sender: str, sent: float, now: float) -> float:
         off = now - sent
         known = self._offset.get(sender)
-        if known is None or abs(off - known) > self.jump_s:
-            self.steps += known is not None
+        if known is None or off < known or off - known > self.jump_s:
+            self.steps += known is not None and abs(off - known) > self.jump_s
             self._offset[sender] = known = off
         t = min(max(sent + known, self._last.get(sender, -float("inf"))), now)
         self._last[sender] = t

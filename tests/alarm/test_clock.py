@@ -42,6 +42,12 @@ def test_stamps_keep_a_senders_spacing_but_not_its_steps_or_skew_and_never_run_a
     burst = [s.at("a", base + k / 15 - 8.0, base + 1.0 + k * 0.001) for k in range(10)]
     assert np.allclose(np.diff(burst), 1 / 15) and burst[-1] <= base + 1.0 + 0.009 + 1e-9
     assert s.at("b", 5.0, now) == pytest.approx(now)  # every sender has its own offset
+    # a first message delayed 1.5 s: the next, less delayed, sets the offset, and one delayed 0.5 s after
+    # it keeps its place in time (not its arrival)
+    s = Stamps(jump_s=2.0)
+    assert s.at("c", 100.0, now + 1.5) == pytest.approx(now + 1.5)
+    assert s.at("c", 101.6, now + 1.61) == pytest.approx(now + 1.61)
+    assert s.at("c", 101.7, now + 1.71 + 0.5) == pytest.approx(now + 1.71) and s.steps == 0
 
 
 @pytest.mark.parametrize("step_s", [-300.0, +2 * 86400.0, -8.0])
