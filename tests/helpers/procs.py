@@ -12,10 +12,36 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
+PORT_SPAN = 1500  # ports per pytest-xdist worker, from PORT_BASE
+
+
+def _port_base() -> int:
+    """Below the kernel's ephemeral range (32768-60999 by default), where no client socket is given a port
+    (a port the kernel handed out as free was taken by an outgoing connection before the server bound it:
+    'address already in use'); a span of its own for each xdist worker, so two workers never pick one."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:]
+    return 20000 + PORT_SPAN * ((int(worker) if worker.isdigit() else 0) % 8)
+
+
+_PORTS = iter(range(0))
+
+
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """A port on 127.0.0.1 nothing listens on, not handed out before by this process (see ``_port_base``)."""
+    global _PORTS
+    for _ in range(2 * PORT_SPAN):
+        port = next(_PORTS, None)
+        if port is None:
+            start = _port_base() + (os.getpid() * 7) % PORT_SPAN  # another pytest run at once starts elsewhere
+            _PORTS = iter([*range(start, _port_base() + PORT_SPAN), *range(_port_base(), start)])
+            continue
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise RuntimeError(f"no free port in {_port_base()}-{_port_base() + PORT_SPAN - 1}")
 
 
 def cut_connections(socks: list[socket.socket]) -> None:
