@@ -7,6 +7,8 @@ restart. See docs/ALARMS.md for the rules.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass, field
 from typing import Iterable
@@ -164,8 +166,11 @@ class AlarmEngine:
     def open_alarms(self) -> list[Alarm]:
         return sorted(self.alarms.values(), key=lambda a: (a.started, a.alarm_id))
 
-    def restore(self, latest: Iterable[AlarmChange], next_seq: int = 0) -> None:
+    def restore(self, latest: Iterable[AlarmChange], next_seq: int = 0, now: float | None = None) -> None:
         """Take back open alarms (the latest change of each) after a restart.
+
+        Times after ``now`` (a clock ahead in the run that stored them: it did not follow a step of the
+        wall clock back) are taken as ``now``: a dwell counted from the future would not end for as long.
 
         A fall alarm comes back as its place with no track on it, as if its last track had just
         been lost: the dwell goes on from when the person reached the floor; a track whose id it
@@ -173,6 +178,8 @@ class AlarmEngine:
         """
         self._seq = max(self._seq, next_seq)
         for c in latest:
+            if now is not None and (c.t > now or c.started > now):
+                c = dataclasses.replace(c, t=min(c.t, now), started=min(c.started, now))
             a = Alarm.from_change(c)
             if not a.open or c.room not in self.rooms:
                 continue
@@ -303,18 +310,20 @@ class AlarmEngine:
     def _link(self, rs: RoomState, room: str, t: float, w: TrackWatch, tr: Track) -> None:
         """A new track: does it carry on an open zone alarm, or is it the person of a place left without a track?
 
-        A track whose id the place followed (after a restart), or one born since the place was left
-        (within ``lost_track_hold_s``), each next to it (``adopt_radius_m``), follows that person:
-        when it stays up, they got up. Someone else who was already being tracked walking past does
-        not, nor a track of that id elsewhere (a tracker that restarted gives new ids, see
-        ``services/tracker/service.py``; one that gave the same again would have made the carer
-        walking in the fallen person).
+        A track whose id the place followed (after a restart) and that is older than the place's loss
+        or next to it (``adopt_radius_m``), or one born since the place was left (within
+        ``lost_track_hold_s``) next to it, follows that person: when it stays up, they got up.
+        Someone else who was already being tracked walking past does not, nor a young track of that
+        id elsewhere (a tracker that restarted gives new ids, see ``services/tracker/service.py``;
+        one that gave the same again would have made the carer walking in the fallen person).
         """
         for a in self.alarms.values():  # not one of a risky zone the site no longer has (it is closed by a person)
             if a.room == room and a.track_id == tr.id and a.kind == "zone" and a.zone and rs.zones.risky_zone(a.zone) is not None:
                 w.zone_alarm[a.zone] = a.alarm_id
         left = [inc for inc in rs.incidents if inc.lost_at is not None]
-        same = [inc for inc in left if tr.id in inc.track_ids and inc.dist(tr.x, tr.y) <= self.rule.adopt_radius_m]
+        # (born before the place was left, the race that followed the person goes on: the alarm service restarted)
+        same = [inc for inc in left if tr.id in inc.track_ids
+                and (inc.dist(tr.x, tr.y) <= self.rule.adopt_radius_m or tr.age_s >= t - inc.lost_at + 1.0)]
         born_after = [inc for inc in left if tr.age_s <= t - inc.lost_at + 1.0 and t - inc.lost_at <= self.rule.lost_track_hold_s
                       and inc.dist(tr.x, tr.y) <= self.rule.adopt_radius_m]
         pick = same[0] if same else min(born_after, key=lambda inc: inc.dist(tr.x, tr.y), default=None)

@@ -51,6 +51,9 @@ def bad_track(d: dict) -> str | None:
     return None
 
 
+NOTIFY_STATUS_STALE_S = 30.0  # notify's status comes every 2 s; none for this long pauses the heartbeat
+
+
 class AlarmService(Service):
     name = "alarm"
     tick_s = 0.5
@@ -80,6 +83,7 @@ class AlarmService(Service):
         self.watch = RoomWatch(site, clock(), next_seq=count)
         self.notify_alive: dict[str, bool] = {}  # notify instance -> alive (Zenoh liveliness)
         self.notify_reasons: list[str] = []  # why notify said it is not ready, in its last status (empty: ready)
+        self.notify_status_t = clock()  # when its last status came (from the start: it has that long to send one)
         wcfg = site.reliability.watching
         self.heartbeat = Heartbeat(wcfg.heartbeat_url, wcfg.heartbeat_period_s, wcfg.heartbeat_timeout_s)
         self._closed = False
@@ -87,7 +91,7 @@ class AlarmService(Service):
         self.rejected: Counter = Counter()  # messages the bus decoded but the rules cannot use
         self.changes: Counter = Counter()  # state -> changes committed
         self.published: Counter = Counter()  # state -> changes published
-        self.engine.restore([c for _, c in opened if c.kind != NOT_WATCHING], next_seq=count)
+        self.engine.restore([c for _, c in opened if c.kind != NOT_WATCHING], next_seq=count, now=clock())
         self.watch.restore([c for _, c in opened if c.kind == NOT_WATCHING])
         self._republish = [cid for cid, _ in opened]
         ep = site.services.alarm
@@ -193,17 +197,17 @@ class AlarmService(Service):
 
     def _on_notify_status(self, key: str, msg: ServiceStatus) -> None:
         self.notify_reasons = [] if msg.ready else (list(msg.reasons) or ["not ready"])
+        self.notify_status_t = self.clock()
 
     def _on_camera_state(self, key: str, msg: CameraState) -> None:
         self.dashboard.on_camera_state(key, msg)
         p = keys.parts(key)
         room, camera = p[2], p[4]
         with self._lock:
-            try:
-                changes = self.engine.camera_state(room, camera, self.stamps.at(key, msg.t_ns / 1e9, self.clock()), msg.state)
-            except KeyError:
+            if (room, camera) not in self.engine.cameras:  # before a clock offset is kept for its key
                 self.rejected["camera-state: unknown camera"] += 1
                 return
+            changes = self.engine.camera_state(room, camera, self.stamps.at(key, msg.t_ns / 1e9, self.clock()), msg.state)
             self.watch.camera_state(room, camera, self.clock(), msg.state)
             self._emit(changes)
 
@@ -263,6 +267,9 @@ class AlarmService(Service):
             return "notify is not running (nobody would be told of a fall)"
         if self.notify_reasons:
             return f"notify is not ready: {self.notify_reasons[0]}"
+        silent = self.clock() - self.notify_status_t
+        if silent > NOTIFY_STATUS_STALE_S:  # there (its token) but not saying how it is: it may not work either
+            return f"notify has sent no status for {silent:.0f} s"
         return None
 
     def _beater(self) -> None:

@@ -102,9 +102,12 @@ class Escalator:
         self.broken: dict[str, int] = {}  # alarm id -> failures of its escalation (logged, isolated)
 
     # ------------------------------------------------------------ inputs
-    def load(self, cases: list[Case]) -> None:
-        """Restore cases persisted before a restart."""
+    def load(self, cases: list[Case], now: float | None = None) -> None:
+        """Restore cases persisted before a restart; their times after ``now`` (a clock ahead in the run
+        that stored them) taken as ``now``, or the next step would not start for as long."""
         for c in cases:
+            if now is not None:
+                c.step_started, c.confirmed_at, c.updated = min(c.step_started, now), min(c.confirmed_at, now), min(c.updated, now)
             self.cases[c.alarm_id] = c
 
     def on_event(self, ev: AlarmEvent, now: float) -> list[Notification]:

@@ -180,6 +180,11 @@ class Outbox:
     def mark_cancelled(self, row_id: int, now: float) -> None:
         self._update(row_id, now, state="cancelled")
 
+    def due_by(self, now: float) -> None:
+        """Pending rows due after ``now`` are due at ``now`` (after a restart: see ``Escalator.load``)."""
+        self._write(lambda: self._db.execute(
+            "UPDATE notifications SET next_attempt = ? WHERE state = 'pending' AND next_attempt > ?", (now, now)))
+
     def release(self, row_id: int, now: float) -> None:
         """Back to pending, due now (an in-flight row the provider never saw)."""
         self._update(row_id, now, state="pending", next_attempt=now)

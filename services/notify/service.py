@@ -45,7 +45,7 @@ from services.common.service import Service, fail_start
 
 from . import api
 from .channels import AlarmApi, Console, Result, Twilio, Webhook
-from .escalation import ALARM_API, CLOSING, Escalator, Notification
+from .escalation import ALARM_API, CLOSING, Case, Escalator, Notification
 from .outbox import IN_DOUBT, Outbox, OutboxError, Row
 from .texts import Texts
 from .trust import alarm_state, confirms
@@ -75,13 +75,15 @@ def loopback(scope: dict) -> bool:
         return False
 
 
+UNTOLD_CHECK_S = 30.0  # how often notify asks the alarm service about the alarms it reached nobody of
 UNREACHED = ("failed", "undelivered", "busy", "no-answer", "canceled")  # the provider's delivery states that reached nobody
 
 
-def reached(row: Row) -> bool:
-    """Whether an outbox row reached its contact as far as notify knows: sent (or logged in a dry run),
-    and no status callback saying it was not delivered or answered."""
-    return row.state == "dry-run" or (row.state == "sent" and (row.delivery or "") not in UNREACHED)
+def reached(row: Row, dry_run: bool) -> bool:
+    """Whether an outbox row reached its contact as far as notify knows: sent, and no status callback
+    saying it was not delivered or answered; or only logged in a dry run the site asked for (``dry_run``:
+    not one for want of Twilio credentials, where nobody hears of anything)."""
+    return (row.state == "dry-run" and dry_run) or (row.state == "sent" and (row.delivery or "") not in UNREACHED)
 
 
 class NotifyService(Service):
@@ -127,7 +129,11 @@ class NotifyService(Service):
         self._generation = 0
         self._recovered = threading.Event()
         self._workers: list[threading.Thread] = []
-        self.core.load(self.outbox.cases(since=clock() - CASE_MEMORY_S))
+        self.core.load(self.outbox.cases(since=clock() - CASE_MEMORY_S), now=clock())
+        try:
+            self.outbox.due_by(clock())  # a retry due after now by a clock that was ahead: due now
+        except OutboxError as exc:  # its senders report the outbox failing as they write
+            log.error("notify: %s", exc)
         ep = site.services.notify
         self.caught_up = 0
         self.catch_up_error: str | None = None
@@ -160,28 +166,44 @@ class NotifyService(Service):
         if self.outbox_error:
             return [f"outbox: cannot write {self.outbox.path} ({self.outbox_error}); {len(self._held)} notification(s) "
                     "sent from memory, not yet recorded"]
-        return self.site.untold() + self._untold()
+        return self.site.untold() + [why for _, why in self._untold()]
 
-    def _untold(self) -> list[str]:
+    def _untold(self) -> list[tuple[Case | None, str]]:
         """A confirmed alarm of an escalating kind that nobody was reached of, a contact's time to answer
         (``step_timeout_s``) after it was confirmed or once its escalation is exhausted: every SMS and call
-        failed (a released sender number, revoked credentials, every number refused, Twilio unreachable)."""
+        failed (a released sender number, revoked credentials, every number refused, Twilio unreachable).
+        Each with why (the case None: the outbox cannot be read)."""
         now = self.clock()
         with self._lock:
             cases = [c for c in self.core.open_cases() if c.mode == "escalate" and c.state == "confirmed"
                      and (c.exhausted or now - c.confirmed_at >= self.site.escalation.step_timeout_s)]
-        out = []
+        out: list[tuple[Case | None, str]] = []
         for c in cases:
             try:
                 rows = [r for r in self.outbox.rows(c.alarm_id) if r.purpose == "alarm"]
             except (sqlite3.Error, OutboxError) as exc:
-                out.append(f"outbox: cannot be read ({exc})")
+                out.append((None, f"outbox: cannot be read ({exc})"))
                 break
-            if not any(reached(r) for r in rows):
-                errors = sorted({r.error for r in rows if r.error})
-                out.append(f"nobody was reached of alarm {c.alarm_id} ({c.kind}, room {c.room}): "
-                           f"{len(rows)} notification(s), none delivered" + (f" ({'; '.join(errors)[:200]})" if errors else ""))
+            if not any(reached(r, self.cfg.dry_run) for r in rows):
+                errors = sorted({r.error for r in rows if r.error} | ({self.twilio.dry_run_reason() or "dry-run"}
+                                                                       if any(r.state == "dry-run" for r in rows) else set()))
+                out.append((c, f"nobody was reached of alarm {c.alarm_id} ({c.kind}, room {c.room}): "
+                               f"{len(rows)} notification(s), none delivered" + (f" ({'; '.join(errors)[:200]})" if errors else "")))
         return out
+
+    def _recheck_untold(self, base: str, token: str | None, now: float) -> None:
+        """Ask the alarm service about each alarm nobody was reached of: one acknowledged or closed meanwhile
+        (by the dashboard, or while notify was down, its event never heard) is closed here too, or notify
+        would stay not ready for an alarm that is over."""
+        for case, _ in self._untold():
+            if case is None:
+                continue
+            self.beat()
+            state, _error = alarm_state(base, case.alarm_id, token, self.cfg.request_timeout_s)
+            if state in CLOSING:
+                log.info("notify: alarm %s is %s at the alarm service (its event was not heard here)", case.alarm_id, state)
+                self._apply(AlarmEvent(alarm_id=case.alarm_id, room=case.room, kind=case.kind, state=state,
+                                       src="alarm/main (checked)"), now)
 
     def protected(self, scope: dict) -> bool:
         path = scope.get("path", "")
@@ -356,11 +378,16 @@ class NotifyService(Service):
             return None
 
     def _check_closing(self) -> None:
-        """Ask the alarm service about each closing event from the bus; apply the ones it bears out."""
+        """Ask the alarm service about each closing event from the bus; apply the ones it bears out; and
+        every ``UNTOLD_CHECK_S`` about the alarms nobody was reached of (``_recheck_untold``)."""
         base, token = alarm_api_url(self.site), secret("api_token")
+        untold_at = self.clock()
         while not self.stopping.is_set():
             self.beat()
             now = self.clock()
+            if now >= untold_at:
+                untold_at = now + UNTOLD_CHECK_S
+                self._recheck_untold(base, token, now)
             with self._lock:
                 due = [(aid, v) for aid, v in self._closing.items() if v[2] <= now]
             for aid, (ev, first, _) in due:

@@ -487,7 +487,7 @@ class TrackerCore:
         x, y, z = self.body.point(r, position, velocity)
         vx, vy, vz = velocity
         return Track(r.id, float(x), float(y), float(z), float(vx), float(vy), float(vz), best,
-                     hsv.display_colour(r.colour.boxes) if r.colour else "#808080", float(t - r.born), list(r.cameras))
+                     hsv.display_colour(r.colour.boxes) if r.colour else "#808080", max(0.0, float(t - r.born)), list(r.cameras))
 
     def tracks(self) -> list[Track]:
         t = self._t_prev if self._t_prev is not None else 0.0

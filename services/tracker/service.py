@@ -17,6 +17,7 @@ from typing import Any
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from ..common import keys
+from ..common.clock import SteadyClock
 from ..common.config import Site
 from ..common.messages import DecodeError, Message
 from ..common.schema import CameraState, ColourModels, MaskFrame, Masks, Tracks
@@ -49,6 +50,7 @@ class TrackerService(Service):
         # tracks, and after a restart the first new track (the carer walking in) would have been the fallen person's
         self.core = TrackerCore(room, {c.id: site.camera_model(room_id, c.id) for c in room.cameras}, room.tracker,
                                 first_id=first_track_id())
+        self.clock = SteadyClock()  # the core's time never steps (a step back gave every track a negative age)
         self.rate = max(c.fps for c in room.cameras)
         self._latest: dict[str, tuple[float, MaskFrame]] = {}  # camera -> (arrival monotonic, frame)
         # camera -> the ghost boxes of the masks that arrived since the last step: a frame replaced
@@ -129,7 +131,7 @@ class TrackerService(Service):
             if not any(f is not None for f in frames.values()) and not len(self.core.races):
                 continue
             t0 = time.perf_counter()
-            out = self.core.step(time.time(), frames)
+            out = self.core.step(self.clock(), frames)
             self.step_ms = 0.9 * self.step_ms + 0.1 * (time.perf_counter() - t0) * 1000 if self.steps else (time.perf_counter() - t0) * 1000
             self.steps += 1
             self.tracks_now = len(out.tracks)

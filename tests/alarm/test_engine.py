@@ -4,6 +4,7 @@ import pytest
 
 from services.alarm.engine import AlarmEngine
 from services.alarm.lifecycle import TransitionError
+from services.common.schema import Track
 
 from .streams import CROUCHING, LYING, SITTING, STANDING, Person, fall, make_site, run, stream
 
@@ -283,6 +284,20 @@ def test_restored_suspected_alarm_is_confirmed_on_time_and_relinks_to_its_track(
     assert new and new[0].alarm_id != sus[0].alarm_id
 
 
+def test_a_restored_alarm_stored_by_a_clock_ahead_is_confirmed_a_dwell_after_the_restart_at_the_latest():
+    """The run that stored it had a clock 1800 s ahead (the wall stepped back under its steady clock):
+    its times after now are taken as now, not a dwell that would end 30 minutes late."""
+    site = make_site(dwell_s=20.0)
+    frames = stream([Person(3, MID, fall(at=2.0))], until=40.0)
+    first = AlarmEngine(site)
+    sus = run(first, frames[:90], t0=1800.0)
+    assert states(sus) == ["suspected"]
+    second = AlarmEngine(site)
+    second.restore([sus[0]], next_seq=1, now=frames[90].t)
+    changes = run(second, frames[90:])
+    assert states(changes) == ["confirmed"] and changes[0].t <= frames[90].t + 20.0 + 0.5
+
+
 def test_a_track_of_a_restored_places_id_elsewhere_in_the_room_is_not_its_person():
     """After a restart a place follows the ids of its tracks; a track of such an id far from it (the
     carer walking in, had a restarted tracker given the same ids again) does not carry it, and its
@@ -297,6 +312,22 @@ def test_a_track_of_a_restored_places_id_elsewhere_in_the_room_is_not_its_person
     changes = run(second, stream([Person(1, carer, [(0.0, STANDING)])], until=40.0), t0=8.0)
     assert states(changes) == ["confirmed"] and changes[0].alarm_id == sus[0].alarm_id
     assert second.rooms["living"].watches[1].incident is None
+
+
+def test_the_race_a_restored_place_followed_carries_it_wherever_it_is_if_it_is_older_than_the_restart():
+    """The alarm service alone restarted while the person got up and walked 1.5 m: their race (its id,
+    its age) goes on; standing, it ends the fall (not confirmed for someone who is up)."""
+    site = make_site(dwell_s=20.0)
+    first = AlarmEngine(site)
+    sus = run(first, stream([Person(1, MID, fall(at=2.0))], until=6.0))
+    second = AlarmEngine(site)
+    second.restore([sus[0]], next_seq=1)
+    up = (MID[0] + 1.5, MID[1])
+    changes = []
+    for k in range(15 * 10):
+        t = 8.0 + k / 15
+        changes += second.observe("living", t, [Track(1, *up, STANDING, age_s=t)], []) + second.tick(t)
+    assert states(changes) == ["cancelled"] and changes[0].alarm_id == sus[0].alarm_id
 
 
 def test_a_fast_dip_that_does_not_stay_on_the_floor_is_withdrawn(engine):

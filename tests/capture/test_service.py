@@ -161,10 +161,15 @@ def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_ch
             frozen["on"] = True
             wait_until(lambda: svc.feed.state == "offline", timeout=10)
             assert svc.feed.reason.startswith("frozen: the same image for over 1.5 s")
+            since = time.monotonic()
+            time.sleep(1.0)
+            assert listener.masks_since(since + 0.2) == 0  # its masks stop, as a dead camera's: the tracker goes on without it
             wait_until(lambda: any(m.state == "offline" and "frozen" in m.reason for m in listener.states), timeout=10)
             assert srv.get("/readyz").status_code == 503
             frozen["on"] = False
             wait_until(lambda: svc.feed.state == "online", timeout=10)
+            back = time.monotonic()
+            wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
     finally:
         listener.close()
         cam.stop()

@@ -151,3 +151,14 @@ def test_a_text_names_the_sites_resident_room_zone_and_camera_never_what_the_eve
                       reason="no camera online (cam1 offline, cam2 reconnecting, evil +1 900); its tracker sent nothing for 75 s; call +1 900")
     text = c.on_event(down, now=1000.0)[0].text
     assert "no camera online (cam1 offline, cam2 reconnecting); its tracker sent nothing for 75 s" in text and "900" not in text
+
+
+def test_cases_stored_by_a_clock_ahead_escalate_a_step_timeout_after_the_restart_at_the_latest():
+    """The run that stored the case had a clock 1800 s ahead (the wall stepped back under its steady
+    clock): its times after now are taken as now, not a next step 30 minutes late."""
+    before = core()
+    assert keys(before.on_event(fall("confirmed"), now=1000.0 + 1800.0)) == [("0", "ana", "sms"), ("0", "ana", "call")]
+    after = core()
+    after.load(before.take_dirty(), now=1000.0)
+    assert after.tick(1000.0 + 59.0) == []
+    assert keys(after.tick(1000.0 + 60.0)) == [("1", "luis", "sms")]

@@ -1,5 +1,6 @@
 """The notify service end to end: alarm events over a real router, the real twilio client against
 the fake Twilio, status callbacks and keypad answers coming back over HTTP."""
+import time
 from contextlib import ExitStack
 
 import httpx
@@ -11,7 +12,7 @@ from helpers.procs import free_port
 from services.notify.service import NotifyService
 
 from .conftest import DAUGHTER, NEIGHBOUR, fall, make_site
-from .harness import API_TOKEN, AlarmApiStub, Publisher, notifications, notify_site, secrets_env, wait_subscribed
+from .harness import API_TOKEN, STATES, AlarmApiStub, Publisher, notifications, notify_site, secrets_env, wait_subscribed
 
 
 @pytest.fixture
@@ -99,17 +100,22 @@ def test_an_invalid_number_is_recorded_and_escalated_past_without_waiting_for_th
     assert rows_by(srv.url, "fall-1", contact="neighbour")[0]["step"] == "1"
 
 
-def test_a_confirmed_fall_nobody_could_be_reached_of_makes_notify_not_ready(world):
+def test_a_confirmed_fall_nobody_could_be_reached_of_makes_notify_not_ready(world, monkeypatch):
     """Every SMS and call refused (a released sender number, a trial account, every number unsubscribed):
     the escalation is exhausted with nobody told; notify says so on /readyz (and on the bus, where the
     alarm service pauses the heartbeat), instead of staying ready."""
     start, fake, _, pub = world
+    monkeypatch.setattr("services.notify.service.UNTOLD_CHECK_S", 0.5)
     fake.invalid.update({DAUGHTER, NEIGHBOUR})
     srv = start(escalation={"step_timeout_s": 60})
     pub.publish_until(fall("confirmed"), lambda: httpx.get(f"{srv.url}/readyz", timeout=5).status_code == 503, timeout=20)
     reasons = httpx.get(f"{srv.url}/readyz", timeout=5).json()["reasons"]
     assert any(r.startswith("nobody was reached of alarm fall-1 (fall, room living)") for r in reasons), reasons
     assert fake.created() == [] and all(r["state"] == "failed" for r in notifications(srv.url, "fall-1"))
+    # a carer resolves it on the dashboard; its event never reaches notify (it was down, or the bus lost it):
+    # notify asks the alarm service about such alarms, and is ready again
+    STATES["fall-1"] = "resolved"
+    wait_until(lambda: httpx.get(f"{srv.url}/readyz", timeout=5).status_code == 200, timeout=10)
 
 
 def test_a_site_whose_falls_nobody_would_hear_of_is_not_ready(tmp_path, notify_router, no_secrets):
@@ -196,6 +202,25 @@ def test_without_credentials_it_runs_in_dry_run_is_ready_and_says_so_and_shows_n
     status = srv.get("/status").text
     assert "very-secret-webhook-key" not in status and API_TOKEN not in status
     assert "environment ELDERCARE_WEBHOOK_SECRET" in status
+
+
+def test_a_fall_only_logged_for_want_of_credentials_makes_notify_not_ready(world):
+    """Without Twilio credentials notify is ready (a demo, a test), but a confirmed fall whose SMS and calls
+    were only logged reached nobody: once a contact's time to answer has passed, it is not ready."""
+    start, _, _, pub = world
+    srv = start(credentials=False, escalation={"step_timeout_s": 0.5})
+    assert srv.get("/readyz").status_code == 200
+    pub.publish_until(fall("confirmed"), lambda: srv.get("/readyz").status_code == 503, timeout=15)
+    [why] = srv.get("/readyz").json()["reasons"]
+    assert why.startswith("nobody was reached of alarm fall-1") and "no Twilio credentials" in why, why
+
+
+def test_a_fall_only_logged_in_a_dry_run_the_site_asked_for_leaves_notify_ready(world):
+    start, _, _, pub = world
+    srv = start(dry_run=True, escalation={"step_timeout_s": 0.5})
+    pub.publish_until(fall("confirmed"), lambda: rows_by(srv.url, "fall-1", state="dry-run"))
+    time.sleep(1.5)
+    assert srv.get("/readyz").status_code == 200, srv.get("/readyz").json()
 
 
 def test_a_bad_payload_on_the_alarm_key_is_counted_and_the_next_event_still_works(world):

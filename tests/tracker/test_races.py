@@ -87,3 +87,23 @@ def test_the_tracker_service_starts_its_track_ids_somewhere_new_at_each_start():
     b = races.found(np.array([[3.0, 3.0, 1.0]]), 0.0, rng, np.full(3, 0.05))
     assert (a.id, b.id) == (firsts[0], firsts[0] + 1)
     assert Races(8, np.zeros(3), np.array([4.0, 4.0, 2.5])).found(np.array([[1.0, 1.0, 1.0]]), 0.0, rng, np.full(3, 0.05)).id == 1
+
+
+def test_a_track_is_never_published_with_a_negative_age():
+    """A step back of the clock under a running tracker had given every track a negative age, which the
+    schema refuses: every tracks message with the fallen person's track was dropped by the alarm. The
+    service's clock does not step (services/common/clock.py); the age is never negative either way."""
+    from services.common.messages import decode, encode
+    from services.common.schema import Tracks
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+    sim = Simulation("walk", seed=0)
+    site = site_for_simulation(sim)
+    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+    core.races.found(np.array([[1.0, 1.0, 1.0]]), 1000.0, core.rng, core.sigma).confirmed = True
+    core._t_prev = 700.0  # the clock stepped back 300 s
+    [track] = core.tracks()
+    assert track.age_s == 0.0
+    msg = Tracks(room="living", tracks=[track.to_dict()])
+    assert decode(encode(msg), Tracks).tracks[0]["age_s"] == 0.0
