@@ -31,6 +31,7 @@ import zenoh
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from services.common import keys
+from services.common.clock import SteadyClock
 from services.common.config.site import BusConfig, Site
 from services.common.messages import ServiceStatus
 from services.common.schema import AlarmEvent, CameraState, Tracks
@@ -55,12 +56,12 @@ class MqttBridge(Service):
     request_timeout_s = 10.0
 
     def __init__(self, site: Site, host: str | None = None, port: int | None = None, bus_cfg: BusConfig | None = None,
-                 clock: Callable[[], float] = time.time):
+                 clock: Callable[[], float] | None = None):
         self.cfg = site.mqtt
-        self.clock = clock
+        self.clock = clock or SteadyClock()  # what is silent for stale_s is measured on a clock that never steps
         self.topics = Topics(site, self.cfg)
         self.discovery = discovery_messages(site, self.cfg)  # raises ValueError on entity ids that collide
-        self.home = HomeState(site, self.cfg, started=clock())
+        self.home = HomeState(site, self.cfg, started=self.clock())
         self.alarm_url = alarm_api_url(site).rstrip("/")
         self._lock = threading.Lock()  # the core
         self._wake = threading.Condition()
