@@ -51,20 +51,17 @@ def bad_track(d: dict) -> str | None:
     return None
 
 
-NOTIFY_STATUS_STALE_S = 30.0  # notify's status comes every 2 s; none for this long pauses the heartbeat
-
-
 class AlarmService(Service):
     name = "alarm"
     tick_s = 0.5
     probe_s = 10.0  # how often the store is checked for writes while nothing else writes
     tokens = ("api_token",)
+    notify_status_stale_s = 30.0  # notify's status comes every 2 s; none for this long pauses the heartbeat
 
     def __init__(self, site: Site, host: str | None = None, port: int | None = None, data_dir: str | Path | None = None,
                  bus_cfg: BusConfig | None = None, clock: Callable[[], float] | None = None):
         # the rules' clock never steps (services/common/clock.py); the trackers' and cameras' times are put on it
-        self.clock = clock or SteadyClock()
-        clock = self.clock
+        self.clock = clock = clock or SteadyClock()
         self.stamps = Stamps()
         self.engine = AlarmEngine(site)
         try:
@@ -207,8 +204,9 @@ class AlarmService(Service):
             if (room, camera) not in self.engine.cameras:  # before a clock offset is kept for its key
                 self.rejected["camera-state: unknown camera"] += 1
                 return
-            changes = self.engine.camera_state(room, camera, self.stamps.at(key, msg.t_ns / 1e9, self.clock()), msg.state)
-            self.watch.camera_state(room, camera, self.clock(), msg.state)
+            now = self.clock()
+            changes = self.engine.camera_state(room, camera, self.stamps.at(key, msg.t_ns / 1e9, now), msg.state)
+            self.watch.camera_state(room, camera, now, msg.state)
             self._emit(changes)
 
     def observe(self, room: str, t: float, tracks, lost) -> list[AlarmChange]:
@@ -268,7 +266,7 @@ class AlarmService(Service):
         if self.notify_reasons:
             return f"notify is not ready: {self.notify_reasons[0]}"
         silent = self.clock() - self.notify_status_t
-        if silent > NOTIFY_STATUS_STALE_S:  # there (its token) but not saying how it is: it may not work either
+        if silent > self.notify_status_stale_s:  # there (its token) but not saying how it is: it may not work either
             return f"notify has sent no status for {silent:.0f} s"
         return None
 

@@ -75,7 +75,6 @@ def loopback(scope: dict) -> bool:
         return False
 
 
-UNTOLD_CHECK_S = 30.0  # how often notify asks the alarm service about the alarms it reached nobody of
 UNREACHED = ("failed", "undelivered", "busy", "no-answer", "canceled")  # the provider's delivery states that reached nobody
 
 
@@ -89,6 +88,7 @@ def reached(row: Row, dry_run: bool) -> bool:
 class NotifyService(Service):
     name = "notify"
     tokens = ("api_token",)
+    untold_check_s = 30.0  # how often notify asks the alarm service about the alarms it reached nobody of
 
     def __init__(self, site: Site, host: str | None = None, port: int | None = None, data_dir: str | Path | None = None,
                  bus_cfg: BusConfig | None = None, clock: Callable[[], float] | None = None):
@@ -185,10 +185,11 @@ class NotifyService(Service):
                 out.append((None, f"outbox: cannot be read ({exc})"))
                 break
             if not any(reached(r, self.cfg.dry_run) for r in rows):
-                errors = sorted({r.error for r in rows if r.error} | ({self.twilio.dry_run_reason() or "dry-run"}
-                                                                       if any(r.state == "dry-run" for r in rows) else set()))
+                errors = {r.error for r in rows if r.error}
+                if any(r.state == "dry-run" for r in rows):
+                    errors.add(self.twilio.dry_run_reason() or "dry-run")
                 out.append((c, f"nobody was reached of alarm {c.alarm_id} ({c.kind}, room {c.room}): "
-                               f"{len(rows)} notification(s), none delivered" + (f" ({'; '.join(errors)[:200]})" if errors else "")))
+                               f"{len(rows)} notification(s), none delivered" + (f" ({'; '.join(sorted(errors))[:200]})" if errors else "")))
         return out
 
     def _recheck_untold(self, base: str, token: str | None, now: float) -> None:
@@ -379,14 +380,14 @@ class NotifyService(Service):
 
     def _check_closing(self) -> None:
         """Ask the alarm service about each closing event from the bus; apply the ones it bears out; and
-        every ``UNTOLD_CHECK_S`` about the alarms nobody was reached of (``_recheck_untold``)."""
+        every ``untold_check_s`` about the alarms nobody was reached of (``_recheck_untold``)."""
         base, token = alarm_api_url(self.site), secret("api_token")
         untold_at = self.clock()
         while not self.stopping.is_set():
             self.beat()
             now = self.clock()
             if now >= untold_at:
-                untold_at = now + UNTOLD_CHECK_S
+                untold_at = now + self.untold_check_s
                 self._recheck_untold(base, token, now)
             with self._lock:
                 due = [(aid, v) for aid, v in self._closing.items() if v[2] <= now]

@@ -210,7 +210,8 @@ class BodyModel:
             upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
             # a top rising faster than a walk's is someone getting up (fall-getup: 1.22 m learned for 1.68 m)
             rising = before is not None and dt > 0 and info.top - before > p.walk_top_speed * dt
-            info.rising_t = t if rising else info.rising_t
+            if rising:
+                info.rising_t = t
             if speed[r] >= p.walking_speed and upright and not rising:
                 info.stature = info.top if info.stature is None else 0.95 * info.stature + 0.05 * info.top
                 info.stature_samples += 1

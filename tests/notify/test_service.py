@@ -105,7 +105,7 @@ def test_a_confirmed_fall_nobody_could_be_reached_of_makes_notify_not_ready(worl
     the escalation is exhausted with nobody told; notify says so on /readyz (and on the bus, where the
     alarm service pauses the heartbeat), instead of staying ready."""
     start, fake, _, pub = world
-    monkeypatch.setattr("services.notify.service.UNTOLD_CHECK_S", 0.5)
+    monkeypatch.setattr(NotifyService, "untold_check_s", 0.5)
     fake.invalid.update({DAUGHTER, NEIGHBOUR})
     srv = start(escalation={"step_timeout_s": 60})
     pub.publish_until(fall("confirmed"), lambda: httpx.get(f"{srv.url}/readyz", timeout=5).status_code == 503, timeout=20)
