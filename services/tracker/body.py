@@ -10,7 +10,8 @@ hull it saturates in every camera) and sets each race's posture:
   also columns round it, which find the head of a seated person whose race sits on their lap),
   smoothed; while the person walks upright, their **stature**;
 - standing or sitting, slow: the **centre** of the hull's section at chest and shoulder height,
-  and whether they **stoop** (the section just under the top is a back, not a head);
+  whether they **stoop** (the section just under the top is a back, not a head), and the **seat**
+  under them (the bottom of the hull under the chest; the floor for someone standing);
 - low (top under ``lying_max_top_m``): a **body lying down**, from the hull's cells at several
   depths under the top (``lying_body``): its box, torso point, head end and height, held for a
   moment when a frame misses it;
@@ -138,6 +139,8 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False
     # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
     # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks)
     known = r.stature is not None and (not r.sank or r.travelled or walking)
+    if not known and not walking and r.seat is not None and p.seat_min_m <= r.seat <= p.seat_max_m:  # seated: from the seat up
+        return r.seat + p.seated_torso_fraction * (r.top - r.seat)
     depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
     return max(r.top - depth, p.torso_fraction * r.top)
 
@@ -201,8 +204,9 @@ class BodyModel:
         found = ~np.isnan(centres).any(axis=1)
         if found.any():  # the head is narrow: probe the top again through the middle of the person (the higher of the two columns)
             tops = np.where(found, np.maximum(tops, self._probe_tops(np.where(found[:, None], centres, races.position[:, :2]))), tops)
+        weights = np.ones(len(races))
         for r, info in enumerate(races.info[:count]):
-            a = 1.0 if info.top is None or dt <= 0 else min(1.0, dt / max(p.top_smoothing_s, 1e-6))
+            a = weights[r] = 1.0 if info.top is None or dt <= 0 else min(1.0, dt / max(p.top_smoothing_s, 1e-6))
             before = info.top
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
             # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
@@ -255,6 +259,19 @@ class BodyModel:
                 broken = info.body_seen is not None and info.body_seen[0] > info.sat_t
                 info.sat_since = t if info.sat_since is None or broken else info.sat_since
                 info.sat, info.sat_t = races.position[r, :2].copy(), t
+        self._update_seats(weights, speed, bodies, count)
+
+    def _update_seats(self, a: np.ndarray, speed: np.ndarray, bodies: dict, count: int) -> None:
+        """The seat under each of the first ``count`` races whose person is upright, still and centred
+        (not lying in ``bodies``, not stooping), smoothed as the top with weights ``a`` (R,); None for the others."""
+        p, infos = self.p, self.races.info
+        up = [r for r, info in enumerate(infos[:count]) if info.centre is not None and r not in bodies and not info.stooped
+              and speed[r] < p.walking_speed and info.top >= p.upright_min_top_m]
+        seats = self._probe_seats(np.array([infos[r].centre for r in up]).reshape(-1, 2), np.asarray(up, int)) if up else []
+        seat = dict(zip(up, seats))
+        for r, info in enumerate(infos[:count]):
+            z = seat.get(r, np.nan)
+            info.seat = None if np.isnan(z) else float(z) if info.seat is None else (1 - a[r]) * info.seat + a[r] * float(z)
 
     def point(self, r: RaceInfo, position: np.ndarray, velocity: np.ndarray) -> tuple[float, float, float]:
         """The published x, y, z of race ``r`` at ``position`` (its fitness-weighted mean) moving at ``velocity``."""
@@ -307,13 +324,22 @@ class BodyModel:
             xy = pts[..., :2].reshape(len(which), L * G, 2)
             return (xy * ok[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None], n, (use > 0) & (ok & edge[None]).any(axis=1)
 
-        everyone = np.arange(P)
-        centre, n, open_ = section(at[probe], everyone)
-        # once more round what was found: a race on a seated person's lap has their torso at the grid's edge
-        again = np.flatnonzero(open_ & (n >= p.centre_min_points))
-        if len(again):
-            centre[again], n[again], open_[again] = section(centre[again], again)
-        out[probe] = np.where(((n >= p.centre_min_points) & ~open_)[:, None], centre, np.nan)
+        def found(middle: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # the section round middle, once more round what was found where it is open and holds enough
+            # (a race on a seated person's lap has their torso at the grid's edge): its centre and whether it is the person's
+            centre, n, open_ = section(middle, which)
+            again = np.flatnonzero(open_ & (n >= p.centre_min_points))
+            if len(again):
+                centre[again], n[again], open_[again] = section(centre[again], which[again])
+            return centre, (n >= p.centre_min_points) & ~open_
+
+        centre, ok = found(at[probe], np.arange(P))
+        # where the top's column was raised off the race (see _reach_tops) onto the room (a wall in the colours of a
+        # white shirt) the grid round it can miss the person: round the race itself
+        retry = np.flatnonzero(~ok & (at[probe] != races.position[probe, :2]).any(axis=1))
+        if len(retry):
+            centre[retry], ok[retry] = found(races.position[probe[retry], :2], retry)
+        out[probe] = np.where(ok[:, None], centre, np.nan)
         tall = np.flatnonzero(tops[probe] >= p.upright_min_top_m)
         if len(tall):  # the section just under the top: a head, or the back of someone bending down
             slab = np.empty((len(tall), G, 3))
@@ -493,7 +519,55 @@ class BodyModel:
         races, p = self.races, self.p
         which = np.arange(len(races)) if which is None else which
         xy = races.position[:, :2] if xy is None else xy
-        shape = xy.shape[:-1]
+        ok = self._column_support(xy, which)
+        K, Q, step = ok.shape[1], xy.reshape(len(which), -1, 2).shape[1], p.probe_step_m
+        start = np.clip(np.rint(np.repeat(races.position[which, 2], Q) / step).astype(int), 0, K - 1)
+        above = np.arange(K)[None] >= start[:, None]
+        end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
+        return (np.maximum(end - 1, start) * step + step / 2).reshape(xy.shape[:-1])
+
+    def _probe_seats(self, centres: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """(len(which),) the height of the seat of each of the races ``which`` (someone upright and
+        still, centred at ``centres`` (len(which), 2)): the bottom of their hull under the torso, the
+        median over a column through the centre and a ring of ``seat_ring_m`` round it of where the support
+        that reaches the chest (``centre_levels[0]`` of the top) ends going down; nan where the
+        chest is not supported.  0 for someone standing (their legs reach the floor, or the section of their
+        hull ``seat_lap_m`` over where it ends is no lap)."""
+        races, p = self.races, self.p
+        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+        ring = np.vstack([np.zeros((1, 2)), np.column_stack([np.cos(a), np.sin(a)]) * p.seat_ring_m])
+        ok = self._column_support(centres[:, None] + ring[None], which)  # (P * Q, K)
+        K, Q, step = ok.shape[1], len(ring), p.probe_step_m
+        chest = np.repeat(np.clip(np.rint(p.centre_levels[0] * np.asarray([races.info[r].top for r in which], float) / step).astype(int), 0, K - 1), Q)
+        below = np.arange(K)[None] <= chest[:, None]
+        bottom = np.where(below & ~ok, np.arange(K)[None], -1).max(axis=1) + 1  # first supported z of the run up to the chest
+        seat = np.where(ok[np.arange(len(ok)), chest], bottom * step, np.nan).reshape(len(which), Q)
+        none = np.isnan(seat).all(axis=1)
+        seat = np.where(none, np.nan, np.nanmedian(np.where(none[:, None], 0.0, seat), axis=1))
+        # a seat has a lap on it: the hull's section seat_lap_m over it (the thighs, forward) is larger than
+        # at the chest and than seat_lap_min_m2; a standing person whose feet the masks lost (taken into the
+        # background, or the floor's colour) ends over the floor too, but their legs' section is small
+        maybe = np.flatnonzero((seat >= p.seat_min_m) & (seat <= p.seat_max_m))
+        if len(maybe):
+            g = np.arange(-p.centre_half_m, p.centre_half_m + 1e-9, step)
+            grid = np.column_stack([a.ravel() for a in np.meshgrid(g, g)])
+            pts = np.empty((len(maybe), 2, len(grid), 3))
+            pts[..., :2] = centres[maybe, None, None] + grid[None, None]
+            pts[:, 0, :, 2] = (seat[maybe] + p.seat_lap_m)[:, None]
+            pts[:, 1, :, 2] = (p.centre_levels[0] * np.asarray([races.info[which[k]].top for k in maybe], float))[:, None]
+            rivals = np.ones((len(maybe), len(races)), bool)
+            rivals[np.arange(len(maybe)), which[maybe]] = False
+            inside, _, _ = self._saturated(pts.reshape(len(maybe), -1, 3), which[maybe], rivals, 0)
+            lap, chest = inside.reshape(len(maybe), 2, -1).sum(axis=2).T * step ** 2
+            seat[maybe[(lap < p.seat_lap_min_m2) | (lap < chest)]] = 0.0
+        return seat
+
+    def _column_support(self, xy: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """(P * Q, K) whether each height (``probe_step_m`` apart, from the floor to the room's height) of
+        the columns at ``xy`` ((P, 2) or (P, Q, 2), Q columns for each of the races ``which``) is
+        inside the race's person: the race's own fitness (motion + its colour) or motion alone reaches
+        half way from the floor probability to the column's best, in two views at least; the neck's gap bridged."""
+        races, p = self.races, self.p
         xy = xy.reshape(len(which), -1, 2)
         Q = xy.shape[1]
         R = len(which) * Q  # columns
@@ -519,8 +593,4 @@ class BodyModel:
         for a in range(1, gap + 1):  # a steps down to support, b steps up to it: a run of a + b - 1
             for b in range(1, gap + 2 - a):
                 bridged[:, a:K - b] |= ok[:, :K - a - b] & ok[:, a + b:]
-        ok = bridged
-        start = np.clip(np.rint(np.repeat(races.position[which, 2], Q) / step).astype(int), 0, K - 1)
-        above = np.arange(K)[None] >= start[:, None]
-        end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
-        return (np.maximum(end - 1, start) * step + step / 2).reshape(shape)
+        return bridged

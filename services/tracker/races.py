@@ -46,6 +46,7 @@ class RaceInfo:
     sat: np.ndarray | None = None  # x-y of the race while the person sat up (top over 1 m, under the standing height) ...
     sat_since: float | None = None  # ... since when ...
     sat_t: float = -np.inf  # ... and when last
+    seat: float | None = None  # the bottom of the hull under an upright, still person's torso (smoothed): a seat's height, 0 standing; None: not probed
     stooped: bool = False  # bending down (stoop probe): the top is their back, not their head
     walked: bool = False  # walked upright for body.walked_frames frames (stature samples): a person, not a ghost
     travelled: bool = False  # ... and got body.travelled_m from where it began to: it went somewhere

@@ -1,4 +1,4 @@
-"""The top of a person and so the published height: one camera of four lost, bending down, lying on a sofa, seated on a chair (a race on the lap, a stature from a sit-down)."""
+"""The top of a person and so the published height: one camera of four lost, bending down, lying on a sofa, seated on a chair (a race on the lap, a stature from a sit-down, a seat)."""
 import numpy as np
 import pytest
 
@@ -95,6 +95,61 @@ def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_wal
     for kw in ({}, {"travelled": True, "sank": True}):
         assert z(**kw) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
     assert z(walking=True, sank=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
+
+
+def test_a_seated_persons_torso_is_placed_from_the_seat_when_their_stature_is_not_known():
+    from services.common.config.body import BodyParams
+    from services.tracker.body import published_z
+    from services.tracker.races import RaceInfo
+    p = BodyParams()
+    z = lambda walking=False, **kw: published_z(p, RaceInfo(0, 0.0, top=1.43, **kw), 0.9, walking)
+    assert z(seat=0.45) == pytest.approx(0.45 + p.seated_torso_fraction * (1.43 - 0.45))
+    assert z(seat=0.0) == z() == pytest.approx(1.43 - p.head_to_torso_m)  # standing: the legs reach the floor
+    assert z(seat=0.9) == z()  # standing behind a sofa's back or a counter that hides the legs
+    assert z(seat=0.45, walking=True) == pytest.approx(1.43 - p.head_to_torso_m)
+    assert z(seat=0.45, stature=1.75) == pytest.approx(1.43 - p.torso_depth_fraction * 1.75)  # a walk's stature
+    assert z(seat=0.45, stature=1.2, sank=True) == pytest.approx(0.45 + p.seated_torso_fraction * (1.43 - 0.45))
+
+
+def test_someone_seated_whose_stature_was_never_seen_is_published_at_their_torso():
+    """two-still-drift, seed 0: luis (1.75 m) sits down on a chair as capture's background is learnt,
+    his walk never seen: his stature unknown, the default depth under his top (0.5 m, a 1.6 m
+    adult's) put his point 11.5 cm over his torso for the whole scene.  The bottom of his hull under
+    his chest is the seat: his torso is placed between the seat and the top.  rosa, standing
+    beside, has no seat (her legs reach the floor)."""
+    run = run_scenario("two-still-drift", 16.0, seed=0)
+    d = _luis(run, 6.0, 16.0)
+    assert len(d) > 100
+    assert np.median(np.abs(d[:, 1])) < 0.05, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
+    infos = run.pipeline.tracker.races.info
+    luis = min(infos, key=lambda r: np.linalg.norm(r.centre - [1.43, 1.23]) if r.centre is not None else 9)
+    rosa = min(infos, key=lambda r: np.linalg.norm(r.centre - [4.4, 2.8]) if r.centre is not None else 9)
+    assert (luis.stature is None or (luis.sank and not luis.travelled)) and luis.seat is not None and 0.3 < luis.seat < 0.55, (luis.stature, luis.seat)
+    assert rosa.seat is not None and rosa.seat < 0.1, rosa.seat
+
+
+def test_someone_standing_whose_feet_the_masks_lost_is_not_seated():
+    """fall-backward: anna stands from 2.5 s; her lower legs are not in the masks (the hull ends at
+    0.35 m, like a seated person's at their chair).  Her legs' section there is no lap: no seat, and
+    her point stays where the default depth puts it (taken for seated, it sank 33 cm under her torso)."""
+    run = run_scenario("fall-backward", 5.8)
+    dz = [tracks[0]["z"] - truth[0]["torso"][2] for t, tracks, truth in run.steps if 3.0 <= t <= 5.8 and len(tracks) == 1]
+    assert len(dz) > 30
+    assert np.median(dz) > -0.2, np.round(np.percentile(dz, [5, 50, 95]), 3)
+    info = [r for r in run.pipeline.tracker.races.info if r.confirmed]
+    assert len(info) == 1 and info[0].seat is not None and info[0].seat < 0.2, info[0].seat
+
+
+def test_the_centre_of_someone_seated_is_found_when_their_top_was_raised_off_them():
+    """two-still-drift, seed 1: luis's race sits at his feet, and the highest column round it (the
+    reach of the top) was on the room beside him (a bright wall in his white shirt's colours): the
+    centre probe's grid round that column missed his torso, and his point was the race's, 42 cm off
+    him, from 6 to 14 s.  Where the grid round a raised column finds no one, the grid round the race
+    does."""
+    run = run_scenario("two-still-drift", 14.0, seed=1)
+    d = _luis(run, 6.0, 14.0)
+    assert len(d) > 100
+    assert np.percentile(d[:, 2], 95) < 0.1, np.round(np.percentile(d[:, 2], [50, 95, 100]), 3)
 
 
 def test_getting_up_teaches_no_stature():
