@@ -8,7 +8,9 @@ States (published as :class:`~services.common.schema.CameraState`):
 - ``offline``: it cannot be opened (the reason says why), a file ended without ``loop``, or every
   frame of the last ``frozen_s`` was the same image to the last pixel (the camera, its encoder or
   driver hung: a sensor's noise makes two frames of a real camera differ); frames still flow and it
-  is online again with the first one that differs.
+  is online again with the first one that differs; or every frame of the last ``blind_s`` showed no
+  image of a room (the lens covered, the camera turned to a blank surface, a room too dark to see in:
+  a sensor's noise still makes such frames differ); online again with the first frame that shows one.
 
 Reopening backs off from ``reconnect_backoff_s[0]`` doubling to ``reconnect_backoff_s[1]``, and
 starts again from the first delay once a frame arrives.  A read that blocks longer than the
@@ -29,6 +31,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable
 
+import cv2
 import numpy as np
 
 from services.common.config.capture import CaptureParams
@@ -38,6 +41,7 @@ from .sources import CorruptFrame, Source, SourceError
 log = logging.getLogger(__name__)
 
 MAX_CORRUPT_IN_A_ROW = 30
+BLIND_CHECK_S = 0.5  # how often a frame is looked at for an image of a room (blind_s)
 FPS_WINDOW_S = 5.0
 
 
@@ -79,6 +83,8 @@ class CameraFeed:
         self._logged: tuple[str, float] = ("", 0.0)
         self._previous: np.ndarray | None = None  # the last frame's image ...
         self._same_since: float | None = None  # ... and since when (monotonic) every frame was that image
+        self._blind_since: float | None = None  # since when (monotonic) every frame looked at showed no image of a room ...
+        self._blind_checked = -np.inf  # ... looked at every BLIND_CHECK_S
 
     # ------------------------------------------------------------- reporting
     @property
@@ -209,6 +215,9 @@ class CameraFeed:
         self._delay = self.params.reconnect_backoff_s[0]
         if self._frozen(image, now):
             self._set("offline", f"frozen: the same image for over {self.params.frozen_s:g} s (the camera, its encoder or its driver hung)")
+        elif self._blind(image, now):
+            self._set("offline", f"blind: no image of the room for over {self.params.blind_s:g} s (the lens covered, the camera turned "
+                                 "to a blank surface, or too dark to see)")
         else:
             self._set("online", "")
         frame = Frame(image, t, self.frames)
@@ -234,6 +243,19 @@ class CameraFeed:
             return False
         self._same_since = now if self._same_since is None else self._same_since
         return now - self._same_since >= self.params.frozen_s
+
+    def _blind(self, image: np.ndarray, now: float) -> bool:
+        """Whether every frame looked at (one per ``BLIND_CHECK_S``) for ``blind_s`` up to this one showed no image
+        of a room: its 1/16-scale grey image (the sensor's noise averaged away) varies by less than
+        ``blind_contrast`` of its mean and than ``blind_min_grey`` grey levels at least."""
+        if now - self._blind_checked >= BLIND_CHECK_S:
+            self._blind_checked = now
+            h, w = image.shape[:2]
+            small = cv2.resize(image, (max(1, w // 16), max(1, h // 16)), interpolation=cv2.INTER_AREA).astype(np.float32)
+            grey = small.mean(axis=2) if small.ndim == 3 else small
+            flat = float(grey.std()) < max(self.params.blind_contrast * float(grey.mean()), self.params.blind_min_grey)
+            self._blind_since = None if not flat else now if self._blind_since is None else self._blind_since
+        return self._blind_since is not None and now - self._blind_since >= self.params.blind_s
 
     def take(self, timeout: float = 0.5) -> Frame | None:
         """The next frame for the processor (None when none came within ``timeout``)."""

@@ -175,6 +175,50 @@ def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_ch
         cam.stop()
 
 
+def test_a_covered_camera_is_offline_until_it_sees_the_room_again(router, make_site):
+    """A towel over the lens, a camera turned to a blank wall: frames arrive and differ (the sensor's
+    noise), nothing is seen; a room whose every lens is covered must not count as watched.  Every
+    frame with no image of a room for blind_s: offline, masks stop;
+    online again with the first frame that shows the room.  A dim room (lights off, 10 % of the light)
+    is still a room."""
+    import numpy as np
+
+    from tests.capture.conftest import FAST
+
+    walking, mode, rng = walking_frames(), {"now": "dim"}, np.random.default_rng(0)
+
+    def frame(i):
+        img = walking(i)
+        if mode["now"] == "covered":  # the light through a towel: one grey, and the sensor's noise
+            return np.clip(60 + rng.normal(0, 6, img.shape), 0, 255).astype(np.uint8)
+        return (img * 0.1).astype(np.uint8) if mode["now"] == "dim" else img
+
+    cam = MjpegServer(frame, fps=15).start()
+    site, _ = make_site(cam.url, capture={**FAST, "blind_s": 1.5})
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    listener = Listener(router)
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+            time.sleep(2.5)
+            assert svc.feed.state == "online", svc.feed.reason  # dim, but a room
+            mode["now"] = "covered"
+            wait_until(lambda: svc.feed.state == "offline", timeout=10)
+            assert svc.feed.reason.startswith("blind: no image of the room for over 1.5 s"), svc.feed.reason
+            since = time.monotonic()
+            time.sleep(1.0)
+            assert listener.masks_since(since + 0.2) == 0
+            wait_until(lambda: any(m.state == "offline" and "blind" in m.reason for m in listener.states), timeout=10)
+            assert srv.get("/readyz").status_code == 503
+            mode["now"] = "lit"
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+            back = time.monotonic()
+            wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
+    finally:
+        listener.close()
+        cam.stop()
+
+
 def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):
     cam = MjpegServer(walking_frames(), fps=20).start()
     site, _ = make_site(cam.url)
