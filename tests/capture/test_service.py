@@ -141,6 +141,23 @@ def test_a_camera_that_stops_sending_is_detected_as_stalled_and_reopened(router,
         cam.stop()
 
 
+def _offline_while(svc, srv, listener, fault, reason):
+    """With ``fault(True)`` the camera goes offline for ``reason`` (its masks stop, as a dead camera's: the
+    tracker goes on without it; the state reaches the bus; /readyz 503); with ``fault(False)`` online, masks again."""
+    fault(True)
+    wait_until(lambda: svc.feed.state == "offline", timeout=10)
+    assert svc.feed.reason.startswith(reason), svc.feed.reason
+    since = time.monotonic()
+    time.sleep(1.0)
+    assert listener.masks_since(since + 0.2) == 0
+    wait_until(lambda: any(m.state == "offline" and m.reason.startswith(reason) for m in listener.states), timeout=10)
+    assert srv.get("/readyz").status_code == 503
+    fault(False)
+    wait_until(lambda: svc.feed.state == "online", timeout=10)
+    back = time.monotonic()
+    wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
+
+
 def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_changes(router, make_site):
     """A hung encoder or driver can go on sending its last frame: frames arrive, nothing is seen. Every
     frame the same image to the last pixel for frozen_s: offline (the alarm side then counts the
@@ -158,18 +175,7 @@ def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_ch
             wait_until(lambda: svc.feed.state == "online", timeout=10)
             time.sleep(2.0)
             assert svc.feed.state == "online"  # a moving scene: never the same image
-            frozen["on"] = True
-            wait_until(lambda: svc.feed.state == "offline", timeout=10)
-            assert svc.feed.reason.startswith("frozen: the same image for over 1.5 s")
-            since = time.monotonic()
-            time.sleep(1.0)
-            assert listener.masks_since(since + 0.2) == 0  # its masks stop, as a dead camera's: the tracker goes on without it
-            wait_until(lambda: any(m.state == "offline" and "frozen" in m.reason for m in listener.states), timeout=10)
-            assert srv.get("/readyz").status_code == 503
-            frozen["on"] = False
-            wait_until(lambda: svc.feed.state == "online", timeout=10)
-            back = time.monotonic()
-            wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
+            _offline_while(svc, srv, listener, lambda on: frozen.update(on=on), "frozen: the same image for over 1.5 s")
     finally:
         listener.close()
         cam.stop()
@@ -202,18 +208,8 @@ def test_a_covered_camera_is_offline_until_it_sees_the_room_again(router, make_s
             wait_until(lambda: svc.feed.state == "online", timeout=10)
             time.sleep(2.5)
             assert svc.feed.state == "online", svc.feed.reason  # dim, but a room
-            mode["now"] = "covered"
-            wait_until(lambda: svc.feed.state == "offline", timeout=10)
-            assert svc.feed.reason.startswith("blind: no image of the room for over 1.5 s"), svc.feed.reason
-            since = time.monotonic()
-            time.sleep(1.0)
-            assert listener.masks_since(since + 0.2) == 0
-            wait_until(lambda: any(m.state == "offline" and "blind" in m.reason for m in listener.states), timeout=10)
-            assert srv.get("/readyz").status_code == 503
-            mode["now"] = "lit"
-            wait_until(lambda: svc.feed.state == "online", timeout=10)
-            back = time.monotonic()
-            wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
+            _offline_while(svc, srv, listener, lambda on: mode.update(now="covered" if on else "lit"),
+                           "blind: no image of the room for over 1.5 s")
     finally:
         listener.close()
         cam.stop()
