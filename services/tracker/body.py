@@ -139,10 +139,15 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False
     # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
     # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks)
     known = r.stature is not None and (not r.sank or r.travelled or walking)
-    if not known and not walking and r.seat is not None and p.seat_min_m <= r.seat <= p.seat_max_m:  # seated: from the seat up
-        return r.seat + p.seated_torso_fraction * (r.top - r.seat)
     depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
-    return max(r.top - depth, p.torso_fraction * r.top)
+    z = max(r.top - depth, p.torso_fraction * r.top)
+    if not known and not walking and r.seat is not None and r.sitting > 0:
+        # seated: from the seat up (never higher than the default depth puts it), as far as they are taken to
+        # sit, and not once the top rose hold_rise_m over theirs while seated (getting up: the seated point
+        # stays low as the top rises)
+        share = r.sitting * float(np.clip(1.0 - (r.top - r.seat_top) / max(p.hold_rise_m, 1e-6), 0.0, 1.0))
+        return z + share * min(0.0, r.seat + p.seated_torso_fraction * (r.top - r.seat) - z)
+    return z
 
 
 def same_bodies(infos: list[RaceInfo], p: BodyParams) -> list[tuple[int, int]]:
@@ -259,19 +264,37 @@ class BodyModel:
                 broken = info.body_seen is not None and info.body_seen[0] > info.sat_t
                 info.sat_since = t if info.sat_since is None or broken else info.sat_since
                 info.sat, info.sat_t = races.position[r, :2].copy(), t
-        self._update_seats(weights, speed, bodies, count)
+        self._update_seats(t, dt, weights, speed, bodies, count)
 
-    def _update_seats(self, a: np.ndarray, speed: np.ndarray, bodies: dict, count: int) -> None:
-        """The seat under each of the first ``count`` races whose person is upright, still and centred
-        (not lying in ``bodies``, not stooping), smoothed as the top with weights ``a`` (R,); None for the others."""
+    def _update_seats(self, t: float, dt: float, a: np.ndarray, speed: np.ndarray, bodies: dict, count: int) -> None:
+        """The seat under each of the first ``count`` races whose person is upright, still and centred (not lying
+        in ``bodies``, not stooping) at ``t``, ``dt`` after the last set of masks, and how far each is taken to sit
+        on it (0-1).  A frame that finds a seat between ``seat_min_m`` and ``seat_max_m`` with a lap on it smooths
+        its height and the top in as the top is smoothed (weights ``a``, (R,)) and moves the share toward 1 over
+        ``seat_smoothing_s``; one whose hull reaches the floor (standing) or whose top rises faster than a walk's
+        (getting up) takes it back as fast as the top is smoothed; one with
+        no lap, or whose chest is not supported, leaves both as they were; a race not probed for ``hold_s``
+        (walking, lying, its centre missed) has no seat."""
         p, infos = self.p, self.races.info
         up = [r for r, info in enumerate(infos[:count]) if info.centre is not None and r not in bodies and not info.stooped
               and speed[r] < p.walking_speed and info.top >= p.upright_min_top_m]
-        seats = self._probe_seats(np.array([infos[r].centre for r in up]).reshape(-1, 2), np.asarray(up, int)) if up else []
-        seat = dict(zip(up, seats))
-        for r, info in enumerate(infos[:count]):
-            z = seat.get(r, np.nan)
-            info.seat = None if np.isnan(z) else float(z) if info.seat is None else (1 - a[r]) * info.seat + a[r] * float(z)
+        seats, laps = self._probe_seats(np.array([infos[r].centre for r in up]).reshape(-1, 2), np.asarray(up, int)) if up else ([], [])
+        b = 1.0 if dt <= 0 else min(1.0, dt / max(p.seat_smoothing_s, 1e-6))
+        for r, z, lap in zip(up, seats, laps):
+            info = infos[r]
+            if np.isnan(z):  # the chest not supported: nothing said
+                continue
+            info.seat_t = t
+            if not p.seat_min_m <= z <= p.seat_max_m or info.rising_t == t:  # standing, or getting up
+                info.sitting *= 1.0 - a[r]
+            elif lap:
+                fresh = info.seat is None
+                info.seat = float(z) if fresh else (1 - a[r]) * info.seat + a[r] * float(z)
+                info.seat_top = info.top if fresh else (1 - a[r]) * info.seat_top + a[r] * info.top
+                info.sitting += b * (1.0 - info.sitting)
+        for info in infos[:count]:
+            if t - info.seat_t > p.hold_s:
+                info.seat, info.seat_top, info.sitting = None, None, 0.0
 
     def point(self, r: RaceInfo, position: np.ndarray, velocity: np.ndarray) -> tuple[float, float, float]:
         """The published x, y, z of race ``r`` at ``position`` (its fitness-weighted mean) moving at ``velocity``."""
@@ -526,13 +549,14 @@ class BodyModel:
         end = np.where(above & ~ok, np.arange(K)[None], K).min(axis=1)  # first unsupported z above the middle
         return (np.maximum(end - 1, start) * step + step / 2).reshape(xy.shape[:-1])
 
-    def _probe_seats(self, centres: np.ndarray, which: np.ndarray) -> np.ndarray:
+    def _probe_seats(self, centres: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(len(which),) the height of the seat of each of the races ``which`` (someone upright and
         still, centred at ``centres`` (len(which), 2)): the bottom of their hull under the torso, the
         median over a column through the centre and a ring of ``seat_ring_m`` round it of where the support
         that reaches the chest (``centre_levels[0]`` of the top) ends going down; nan where the
-        chest is not supported.  0 for someone standing (their legs reach the floor, or the section of their
-        hull ``seat_lap_m`` over where it ends is no lap)."""
+        chest is not supported, 0 for someone standing (their legs reach the floor); and (len(which),) whether
+        there is a lap on it (the hull's largest section at ``seat_lap_m`` over it is larger than at the chest
+        and than ``seat_lap_min_m2``: not a standing person whose lower legs the masks lost)."""
         races, p = self.races, self.p
         a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
         ring = np.vstack([np.zeros((1, 2)), np.column_stack([np.cos(a), np.sin(a)]) * p.seat_ring_m])
@@ -544,23 +568,26 @@ class BodyModel:
         seat = np.where(ok[np.arange(len(ok)), chest], bottom * step, np.nan).reshape(len(which), Q)
         none = np.isnan(seat).all(axis=1)
         seat = np.where(none, np.nan, np.nanmedian(np.where(none[:, None], 0.0, seat), axis=1))
-        # a seat has a lap on it: the hull's section seat_lap_m over it (the thighs, forward) is larger than
-        # at the chest and than seat_lap_min_m2; a standing person whose feet the masks lost (taken into the
+        # a seat has a lap on it: the hull's largest section at seat_lap_m over it (the thighs, forward) is larger
+        # than at the chest and than seat_lap_min_m2; a standing person whose feet the masks lost (taken into the
         # background, or the floor's colour) ends over the floor too, but their legs' section is small
+        lap = np.zeros(len(which), bool)
         maybe = np.flatnonzero((seat >= p.seat_min_m) & (seat <= p.seat_max_m))
         if len(maybe):
             g = np.arange(-p.centre_half_m, p.centre_half_m + 1e-9, step)
             grid = np.column_stack([a.ravel() for a in np.meshgrid(g, g)])
-            pts = np.empty((len(maybe), 2, len(grid), 3))
+            levels = np.concatenate([seat[maybe, None] + np.asarray(p.seat_lap_m)[None],
+                                     p.centre_levels[0] * np.asarray([races.info[which[k]].top for k in maybe], float)[:, None]], axis=1)
+            L = levels.shape[1]
+            pts = np.empty((len(maybe), L, len(grid), 3))
             pts[..., :2] = centres[maybe, None, None] + grid[None, None]
-            pts[:, 0, :, 2] = (seat[maybe] + p.seat_lap_m)[:, None]
-            pts[:, 1, :, 2] = (p.centre_levels[0] * np.asarray([races.info[which[k]].top for k in maybe], float))[:, None]
+            pts[..., 2] = levels[:, :, None]
             rivals = np.ones((len(maybe), len(races)), bool)
             rivals[np.arange(len(maybe)), which[maybe]] = False
             inside, _, _ = self._saturated(pts.reshape(len(maybe), -1, 3), which[maybe], rivals, 0)
-            lap, chest = inside.reshape(len(maybe), 2, -1).sum(axis=2).T * step ** 2
-            seat[maybe[(lap < p.seat_lap_min_m2) | (lap < chest)]] = 0.0
-        return seat
+            area = inside.reshape(len(maybe), L, -1).sum(axis=2) * step ** 2
+            lap[maybe] = (area[:, :-1].max(axis=1) >= np.maximum(p.seat_lap_min_m2, area[:, -1]))
+        return seat, lap
 
     def _column_support(self, xy: np.ndarray, which: np.ndarray) -> np.ndarray:
         """(P * Q, K) whether each height (``probe_step_m`` apart, from the floor to the room's height) of

@@ -102,13 +102,19 @@ def test_a_seated_persons_torso_is_placed_from_the_seat_when_their_stature_is_no
     from services.tracker.body import published_z
     from services.tracker.races import RaceInfo
     p = BodyParams()
-    z = lambda walking=False, **kw: published_z(p, RaceInfo(0, 0.0, top=1.43, **kw), 0.9, walking)
-    assert z(seat=0.45) == pytest.approx(0.45 + p.seated_torso_fraction * (1.43 - 0.45))
-    assert z(seat=0.0) == z() == pytest.approx(1.43 - p.head_to_torso_m)  # standing: the legs reach the floor
-    assert z(seat=0.9) == z()  # standing behind a sofa's back or a counter that hides the legs
-    assert z(seat=0.45, walking=True) == pytest.approx(1.43 - p.head_to_torso_m)
-    assert z(seat=0.45, stature=1.75) == pytest.approx(1.43 - p.torso_depth_fraction * 1.75)  # a walk's stature
-    assert z(seat=0.45, stature=1.2, sank=True) == pytest.approx(0.45 + p.seated_torso_fraction * (1.43 - 0.45))
+    z = lambda walking=False, top=1.43, **kw: published_z(p, RaceInfo(0, 0.0, top=top, **{"seat_top": top, **kw}), 0.9, walking)
+    default, seated = 1.43 - p.head_to_torso_m, 0.45 + p.seated_torso_fraction * (1.43 - 0.45)
+    assert seated < default
+    assert z(seat=0.45, sitting=1.0) == pytest.approx(seated)
+    assert z(seat=0.45, sitting=0.5) == pytest.approx(0.5 * (default + seated))  # taken to sit half way: half way
+    assert z(seat=0.45) == z() == pytest.approx(default)  # not (yet) taken to sit
+    assert z(seat=0.45, sitting=1.0, walking=True) == pytest.approx(default)
+    assert z(seat=0.45, sitting=1.0, stature=1.75) == pytest.approx(1.43 - p.torso_depth_fraction * 1.75)  # a walk's stature
+    assert z(seat=0.45, sitting=1.0, stature=1.2, sank=True) == pytest.approx(seated)  # a sit-down's is not one
+    assert z(top=1.05, seat=0.6, sitting=1.0) == z(top=1.05)  # never higher than the default depth puts it
+    # getting up: the top rose over theirs while seated, half hold_rise_m (half way back), all of it (the default)
+    assert z(seat=0.45, sitting=1.0, seat_top=1.43 - p.hold_rise_m / 2) == pytest.approx(0.5 * (default + seated))
+    assert z(seat=0.45, sitting=1.0, seat_top=1.43 - p.hold_rise_m) == pytest.approx(default)
 
 
 def test_someone_seated_whose_stature_was_never_seen_is_published_at_their_torso():
@@ -116,7 +122,7 @@ def test_someone_seated_whose_stature_was_never_seen_is_published_at_their_torso
     his walk never seen: his stature unknown, the default depth under his top (0.5 m, a 1.6 m
     adult's) put his point 11.5 cm over his torso for the whole scene.  The bottom of his hull under
     his chest is the seat: his torso is placed between the seat and the top.  rosa, standing
-    beside, has no seat (her legs reach the floor)."""
+    beside, has none (her legs reach the floor)."""
     run = run_scenario("two-still-drift", 16.0, seed=0)
     d = _luis(run, 6.0, 16.0)
     assert len(d) > 100
@@ -125,7 +131,24 @@ def test_someone_seated_whose_stature_was_never_seen_is_published_at_their_torso
     luis = min(infos, key=lambda r: np.linalg.norm(r.centre - [1.43, 1.23]) if r.centre is not None else 9)
     rosa = min(infos, key=lambda r: np.linalg.norm(r.centre - [4.4, 2.8]) if r.centre is not None else 9)
     assert (luis.stature is None or (luis.sank and not luis.travelled)) and luis.seat is not None and 0.3 < luis.seat < 0.55, (luis.stature, luis.seat)
-    assert rosa.seat is not None and rosa.seat < 0.1, rosa.seat
+    assert luis.sitting > 0.5, luis.sitting  # taken to sit (a frame whose top rose, a glitch of the head, takes some back)
+    assert rosa.seat is None and rosa.sitting == 0.0, (rosa.seat, rosa.sitting)
+
+
+def test_someone_seated_whose_stature_was_never_seen_stays_near_their_torso_and_gets_up_without_a_dip():
+    """tests/tracker/scenes/sit-unseen-getup.yaml: max (1.82 m, broad) sits on a low armchair as the
+    background is learnt, gets up at 18 s and stands.  Here the seat rule errs the other way (his hull's
+    top is 8 cm under his head, its bottom 8 cm under the seat: 8 cm under his torso, the default depth
+    1 cm); it must stay within 10 cm, and as he gets up his point must not stay low while his top
+    rises (a first version dipped 15-30 cm for a frame or two there)."""
+    from pathlib import Path
+    run = run_scenario(str(Path(__file__).parent / "scenes" / "sit-unseen-getup.yaml"), 26.0)
+    dz = lambda t0, t1: np.array([tracks[0]["z"] - truth[0]["torso"][2] for t, tracks, truth in run.steps if t0 <= t <= t1 and len(tracks) == 1])
+    seated, up = dz(6.0, 17.5), dz(17.5, 26.0)
+    assert len(seated) > 150 and len(up) > 100
+    assert np.percentile(np.abs(seated), 95) < 0.1, np.round(np.percentile(seated, [5, 50, 95]), 3)
+    assert up.min() > -0.15, np.round(np.percentile(up, [0, 5, 50]), 3)
+    assert all(len(tracks) == 1 for t, tracks, truth in run.steps if t >= 3.0)
 
 
 def test_someone_standing_whose_feet_the_masks_lost_is_not_seated():
@@ -137,7 +160,7 @@ def test_someone_standing_whose_feet_the_masks_lost_is_not_seated():
     assert len(dz) > 30
     assert np.median(dz) > -0.2, np.round(np.percentile(dz, [5, 50, 95]), 3)
     info = [r for r in run.pipeline.tracker.races.info if r.confirmed]
-    assert len(info) == 1 and info[0].seat is not None and info[0].seat < 0.2, info[0].seat
+    assert len(info) == 1 and info[0].seat_t > 5.0 and info[0].sitting < 0.05, (info[0].seat_t, info[0].seat, info[0].sitting)
 
 
 def test_the_centre_of_someone_seated_is_found_when_their_top_was_raised_off_them():
