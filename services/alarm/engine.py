@@ -7,10 +7,8 @@ restart. See docs/ALARMS.md for the rules.
 """
 from __future__ import annotations
 
-import dataclasses
-
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Iterable
 
 from services.common.config.site import Site
@@ -179,7 +177,7 @@ class AlarmEngine:
         self._seq = max(self._seq, next_seq)
         for c in latest:
             if now is not None and (c.t > now or c.started > now):
-                c = dataclasses.replace(c, t=min(c.t, now), started=min(c.started, now))
+                c = replace(c, t=min(c.t, now), started=min(c.started, now))
             a = Alarm.from_change(c)
             if not a.open or c.room not in self.rooms:
                 continue

@@ -127,7 +127,7 @@ class CaptureService(Service):
         while not self.stopping.is_set():
             self.beat()
             frame = self.feed.take(0.5)
-            if frame is not None and self.feed.state == "online":  # not a frozen camera's: as good as none
+            if frame is not None and self.feed.state == "online":  # not a frozen or blind camera's: as good as none
                 self.handle(frame.image, frame.t, frame.n)
 
     def handle(self, image: np.ndarray, t: float, seq: int) -> None:

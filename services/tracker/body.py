@@ -272,9 +272,9 @@ class BodyModel:
         on it (0-1).  A frame that finds a seat between ``seat_min_m`` and ``seat_max_m`` with a lap on it smooths
         its height and the top in as the top is smoothed (weights ``a``, (R,)) and moves the share toward 1 over
         ``seat_smoothing_s``; one whose hull reaches the floor (standing) or whose top rises faster than a walk's
-        (getting up) takes it back as fast as the top is smoothed; one with
-        no lap, or whose chest is not supported, leaves both as they were; a race not probed for ``hold_s``
-        (walking, lying, its centre missed) has no seat."""
+        (getting up) takes it back as fast as the top is smoothed; one with no lap, or whose chest is not
+        supported, leaves both as they were; a race not probed for ``hold_s`` (walking, lying, its centre
+        missed) has no seat."""
         p, infos = self.p, self.races.info
         up = [r for r, info in enumerate(infos[:count]) if info.centre is not None and r not in bodies and not info.stooped
               and speed[r] < p.walking_speed and info.top >= p.upright_min_top_m]

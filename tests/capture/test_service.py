@@ -141,21 +141,34 @@ def test_a_camera_that_stops_sending_is_detected_as_stalled_and_reopened(router,
         cam.stop()
 
 
-def _offline_while(svc, srv, listener, fault, reason):
-    """With ``fault(True)`` the camera goes offline for ``reason`` (its masks stop, as a dead camera's: the
-    tracker goes on without it; the state reaches the bus; /readyz 503); with ``fault(False)`` online, masks again."""
-    fault(True)
-    wait_until(lambda: svc.feed.state == "offline", timeout=10)
-    assert svc.feed.reason.startswith(reason), svc.feed.reason
-    since = time.monotonic()
-    time.sleep(1.0)
-    assert listener.masks_since(since + 0.2) == 0
-    wait_until(lambda: any(m.state == "offline" and m.reason.startswith(reason) for m in listener.states), timeout=10)
-    assert srv.get("/readyz").status_code == 503
-    fault(False)
-    wait_until(lambda: svc.feed.state == "online", timeout=10)
-    back = time.monotonic()
-    wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
+def _offline_while(router, make_site, frame, capture, settle_s, fault, reason):
+    """A camera serving ``frame(i)`` to a capture service (``capture``: its parameters) is online and stays so
+    for ``settle_s``; with ``fault(True)`` it goes offline for ``reason`` (its masks stop, as a dead camera's:
+    the tracker goes on without it; the state reaches the bus; /readyz 503); with ``fault(False)`` online, masks again."""
+    cam = MjpegServer(frame, fps=15).start()
+    site, _ = make_site(cam.url, capture=capture)
+    svc = CaptureService(site, "living", "cam1", port=free_port())
+    listener = Listener(router)
+    try:
+        with ServerThread(svc) as srv:
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+            time.sleep(settle_s)
+            assert svc.feed.state == "online", svc.feed.reason
+            fault(True)
+            wait_until(lambda: svc.feed.state == "offline", timeout=10)
+            assert svc.feed.reason.startswith(reason), svc.feed.reason
+            since = time.monotonic()
+            time.sleep(1.0)
+            assert listener.masks_since(since + 0.2) == 0
+            wait_until(lambda: any(m.state == "offline" and m.reason.startswith(reason) for m in listener.states), timeout=10)
+            assert srv.get("/readyz").status_code == 503
+            fault(False)
+            wait_until(lambda: svc.feed.state == "online", timeout=10)
+            back = time.monotonic()
+            wait_until(lambda: listener.masks_since(back) > 3, timeout=10)
+    finally:
+        listener.close()
+        cam.stop()
 
 
 def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_changes(router, make_site):
@@ -166,19 +179,9 @@ def test_a_camera_that_sends_the_same_image_over_and_over_is_offline_until_it_ch
 
     walking, frozen = walking_frames(), {"on": False}
     still = walking(0)
-    cam = MjpegServer(lambda i: still if frozen["on"] else walking(i), fps=15).start()
-    site, _ = make_site(cam.url, capture={**FAST, "frozen_s": 1.5})
-    svc = CaptureService(site, "living", "cam1", port=free_port())
-    listener = Listener(router)
-    try:
-        with ServerThread(svc) as srv:
-            wait_until(lambda: svc.feed.state == "online", timeout=10)
-            time.sleep(2.0)
-            assert svc.feed.state == "online"  # a moving scene: never the same image
-            _offline_while(svc, srv, listener, lambda on: frozen.update(on=on), "frozen: the same image for over 1.5 s")
-    finally:
-        listener.close()
-        cam.stop()
+    # a moving scene is never the same image: online for 2 s first
+    _offline_while(router, make_site, lambda i: still if frozen["on"] else walking(i), {**FAST, "frozen_s": 1.5}, 2.0,
+                   lambda on: frozen.update(on=on), "frozen: the same image for over 1.5 s")
 
 
 def test_a_covered_camera_is_offline_until_it_sees_the_room_again(router, make_site):
@@ -199,20 +202,9 @@ def test_a_covered_camera_is_offline_until_it_sees_the_room_again(router, make_s
             return np.clip(60 + rng.normal(0, 6, img.shape), 0, 255).astype(np.uint8)
         return (img * 0.1).astype(np.uint8) if mode["now"] == "dim" else img
 
-    cam = MjpegServer(frame, fps=15).start()
-    site, _ = make_site(cam.url, capture={**FAST, "blind_s": 1.5})
-    svc = CaptureService(site, "living", "cam1", port=free_port())
-    listener = Listener(router)
-    try:
-        with ServerThread(svc) as srv:
-            wait_until(lambda: svc.feed.state == "online", timeout=10)
-            time.sleep(2.5)
-            assert svc.feed.state == "online", svc.feed.reason  # dim, but a room
-            _offline_while(svc, srv, listener, lambda on: mode.update(now="covered" if on else "lit"),
-                           "blind: no image of the room for over 1.5 s")
-    finally:
-        listener.close()
-        cam.stop()
+    # dim, but a room: online for 2.5 s (over blind_s) first
+    _offline_while(router, make_site, frame, {**FAST, "blind_s": 1.5}, 2.5,
+                   lambda on: mode.update(now="covered" if on else "lit"), "blind: no image of the room for over 1.5 s")
 
 
 def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):
