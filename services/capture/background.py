@@ -127,7 +127,7 @@ class PaperBackground(MotionDetector):
         self.updates = 0
         self.lighting_changes = 0
         self.ghosts_absorbed = 0
-        self._last_moving: np.ndarray | None = None  # (H, W) float32: last time a pixel differed from the previous frame
+        self._last_moving: np.ndarray | None = None  # (H, W) float64: last time a pixel differed from the previous frame
         self._next_ghost_check = 0.0
         self._learned_ghosts: np.ndarray | None = None  # what differed from the background when it was learned
         # pixels absorbed early (ghost healing) and the background they had before: when that
@@ -141,6 +141,7 @@ class PaperBackground(MotionDetector):
         self._gain: np.ndarray | None = None
         self._gain_until = 0.0
         self._healed: list[tuple[int, int, int, int]] = []  # boxes of the ghost blobs healed in this frame
+        self._ghost_at: np.ndarray | None = None  # (H, W) float64: when each pixel was last healed as a ghost (ghost_rest_s)
 
     @property
     def background(self) -> np.ndarray | None:
@@ -153,11 +154,11 @@ class PaperBackground(MotionDetector):
 
     def reset(self) -> None:
         self.background = self.previous = None
-        self._absorbed = self._prior = None
+        self._absorbed = self._prior = self._ghost_at = None
         self._library = []
 
     def _relearn(self, image: np.ndarray, t: float) -> None:
-        self._absorbed = self._prior = None
+        self._absorbed = self._prior = self._ghost_at = None
         self.background = image.copy()
         self.previous = image.copy()
         self.last_update = t
@@ -306,7 +307,7 @@ class PaperBackground(MotionDetector):
             mask = _drop_small_blobs(mask, self.p.min_blob_px)
         updated = False
         if self._last_moving is None or self._last_moving.shape != mask.shape:
-            self._last_moving = np.full(mask.shape, t, np.float32)
+            self._last_moving = np.full(mask.shape, t, np.float64)  # float64: epoch seconds (float32 steps by 128 s there)
         self._last_moving[cv2.dilate(frame_moving, _KERNEL, iterations=2).view(bool)] = t
         if self._samples is not None:
             self._bootstrap(image, t, mask, frame_moving)
@@ -400,13 +401,16 @@ class PaperBackground(MotionDetector):
                 self._learned_ghosts = None
         if protect is not None:
             still &= ~np.asarray(protect, dtype=bool)
-        ghosts = self._outline_ghosts(image, t, mask)
+        ghosts = self._outline_ghosts(image, t, mask) | self._ghost_rests(image, t, mask)
         if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
             ghosts &= ~np.asarray(settled, dtype=bool)
         ghosts |= self._colour_ghosts(image, t, mask, colours)
         if not (still.any() or ghosts.any()):
             return False
         if ghosts.any():  # told to the tracker (the largest few): a race that stood on them stood on no one
+            if self._ghost_at is None or self._ghost_at.shape != ghosts.shape:
+                self._ghost_at = np.full(ghosts.shape, -np.inf)
+            self._ghost_at[ghosts] = t
             n, _, stats, _ = cv2.connectedComponentsWithStats(ghosts.view(np.uint8), connectivity=8)
             largest = stats[1:][np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable")[:MAX_GHOST_BOXES]]
             self._healed = [(int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in largest]
@@ -443,6 +447,34 @@ class PaperBackground(MotionDetector):
             return np.zeros(mask.shape, bool)
         still = self._still_blobs(t, mask)
         return _outline_wins(still, self.background, image, self.p.ghost_edge_ratio, beside=mask & (1 - still))
+
+    def _ghost_rests(self, image: np.ndarray, t: float, mask: np.ndarray) -> np.ndarray:
+        """(H, W) bool: the still motion blobs that are the rest of a ghost healed in the last ``ghost_rest_s``.
+
+        A ghost heals in pieces: the pixels its person covered last, as they went, stop changing
+        last, and the piece they leave has lost the part of its outline that ran along what healed
+        (the room there now, in the background and the frame alike): a standing person's ghost in
+        front of a striped wall healed but for the strip they walked off through, whose outline
+        was 1.7 times more an edge of the background than of the frame, short of
+        ``ghost_edge_ratio``, and the race on what the views left of it sank to 0.3 m (a false fall).
+        A still blob within 2 px of what was healed as a ghost in that time is judged on the rest of
+        its outline, and is the rest of the ghost when that is more an edge of the background than
+        of the frame (``ARRIVAL_EDGE_RATIO``, the even split that tells someone standing there:
+        their outline is an edge of the frame).
+        """
+        if self.p.ghost_rest_s <= 0 or self.p.ghost_edge_ratio <= 0 or self._ghost_at is None:
+            return np.zeros(mask.shape, bool)
+        recent = (self._ghost_at >= t - self.p.ghost_rest_s).view(np.uint8)
+        if not recent.any():
+            return np.zeros(mask.shape, bool)
+        still = self._still_blobs(t, mask)
+        n, labels = cv2.connectedComponents(still, connectivity=8)
+        touching = np.unique(labels[cv2.dilate(recent, _KERNEL, iterations=2).view(bool) & still.view(bool)])
+        touching = touching[touching > 0]
+        if n <= 1 or not len(touching):
+            return np.zeros(mask.shape, bool)
+        rests = np.isin(labels, touching).view(np.uint8)
+        return _outline_wins(rests, self.background, image, ARRIVAL_EDGE_RATIO, beside=(mask & (1 - still)) | recent)
 
     def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray,
                        colours: list[tuple[list[Box], np.ndarray | None]] | None) -> np.ndarray:

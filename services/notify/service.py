@@ -448,23 +448,30 @@ class NotifyService(Service):
             self._commit(self.core.on_event(ev, now), now)
 
     def _catch_up(self) -> None:
-        """The bus keeps no history: an alarm confirmed while notify was down (or not yet started)
-        would never be notified.  So at start ask the alarm service for the confirmed alarms and
-        treat each as a live event (the escalation core ignores alarms it already handles);
-        retried until the alarm service answers."""
+        """The bus keeps no history: an alarm confirmed while notify was down (or not yet started,
+        or before its subscription reached the router after a restart of either: the alarm service
+        then publishes to no one) would never be notified.  So at start and every ``catch_up_s``
+        ask the alarm service for its confirmed alarms and treat each one notify has no case of as
+        a live event; retried with backoff while the alarm service does not answer."""
         url = f"{alarm_api_url(self.site).rstrip('/')}/alarms?state=confirmed&limit=200"
         delay = 1.0
         while not self.stopping.is_set():
             try:
                 with urllib.request.urlopen(url, timeout=self.cfg.request_timeout_s) as resp:
                     rows = json.loads(resp.read())
+                if not isinstance(rows, list):
+                    raise ValueError(f"a list of alarms expected, got {type(rows).__name__}")
             except (OSError, ValueError) as exc:
                 self.catch_up_error = f"{url}: {exc}"
                 self.stopping.wait(delay)
-                delay = min(delay * 2, 30.0)
+                delay = min(delay * 2, self.cfg.catch_up_s)
                 continue
-            self.catch_up_error = None
+            self.catch_up_error, delay = None, 1.0
             for row in rows:
+                with self._lock:
+                    known = isinstance(row, dict) and row.get("alarm_id") in self.core.cases
+                if known:
+                    continue
                 try:
                     ev = AlarmEvent(alarm_id=row["alarm_id"], room=row["room"], kind=row["kind"], state=row["state"],
                                     reason=row.get("reason", ""), track_id=row.get("track_id"), x=row.get("x"), y=row.get("y"),
@@ -472,13 +479,13 @@ class NotifyService(Service):
                                     camera=row.get("camera"), t_ns=int(float(row["t"]) * 1e9), src="alarm/main (catch-up)")
                     ev.check_fields()
                     ev.validate()
-                except (KeyError, TypeError, ValueError, OverflowError) as exc:  # DecodeError is a ValueError
-                    log.warning("notify: catch-up: cannot use alarm %r from %s: %s", row.get("alarm_id"), url, exc)
+                except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as exc:  # DecodeError is a ValueError
+                    log.warning("notify: catch-up: cannot use alarm %r from %s: %s", row.get("alarm_id") if isinstance(row, dict) else row, url, exc)
                     continue
                 self.caught_up += 1
-                log.info("notify: catch-up: alarm %s is confirmed (since before notify started)", ev.alarm_id)
+                log.warning("notify: catch-up: alarm %s is confirmed and notify had not heard of it", ev.alarm_id)
                 self._on_event("catch-up", ev)
-            return
+            self.stopping.wait(self.cfg.catch_up_s)
 
     def acknowledge(self, alarm_id: str, contact: str) -> bool:
         """A keypad acknowledgement; False when the alarm was not waiting for one."""

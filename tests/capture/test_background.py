@@ -169,8 +169,9 @@ def test_someone_standing_still_for_most_of_the_bootstrap_shows_once_it_is_learn
     assert seen > 0.8 if outline else seen < 0.3
 
 
-@pytest.mark.parametrize("outline, walked", [(0.0, False), (OUTLINE, False), (OUTLINE, True)])
-def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_tracks_it_with_outline_ghosts(outline, walked):
+# t0: a service's frame times are epoch seconds (1.77e9 in 2026), where a float32 steps by 128 s
+@pytest.mark.parametrize("outline, walked, t0", [(0.0, False, 0.0), (OUTLINE, False, 0.0), (OUTLINE, True, 0.0), (OUTLINE, False, 1.77e9)])
+def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_tracks_it_with_outline_ghosts(outline, walked, t0):
     """Someone stands still from the very first frame through the bootstrap: the background holds
     them.  When they walk off, their ghost is still, and a race found on it protects it from
     the updates and from start-up healing (outline ghosts off: it stays).  With outline ghosts
@@ -189,7 +190,7 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_trac
     cover = {}
     for i in range(leave + int(4 * FPS)):
         img, _ = room.render(at(i))
-        cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box, settled=box if walked else None).mask
+        cover[i] = (det.apply(img, t0 + i / FPS, protect=ghost_px, tracked=box, settled=box if walked else None).mask
                     & ghost_px).mean() / ghost_px.mean()
     assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
     assert cover[leave + 8] > 0.5  # gone: the ghost

@@ -22,14 +22,19 @@ STATES: dict[str, str] = {}  # alarm id -> its state as the stand-in alarm servi
 
 
 class AlarmApiStub:
-    """Stands in for the alarm service's ``POST /alarms/{id}/ack`` (services.alarm is being written
-    by another engineer): records each acknowledgement and its bearer token."""
+    """Stands in for the alarm service's ``POST /alarms/{id}/ack`` (records each acknowledgement and its
+    bearer token), ``GET /alarms/{id}`` (the states in ``STATES``) and ``GET /alarms`` (``confirmed``)."""
 
     def __init__(self):
         STATES.clear()
         self.acks: list[SimpleNamespace] = []
         self.gets: list[SimpleNamespace] = []
+        self.confirmed: list[dict] = []  # what GET /alarms?state=confirmed lists (notify's catch-up)
         app = FastAPI()
+
+        @app.get("/alarms")
+        async def listing(state: str | None = None, limit: int = 200):
+            return [row for row in self.confirmed if state in (None, row["state"])][:limit]
 
         @app.post("/alarms/{alarm_id}/ack")
         async def ack(alarm_id: str, request: Request):

@@ -63,6 +63,23 @@ def test_a_confirmed_fall_sends_sms_and_call_and_status_callbacks_record_deliver
     assert all(cb.status == 204 for cb in fake.callbacks)  # every callback was accepted
 
 
+def test_a_confirmed_fall_whose_event_never_reached_notify_is_notified_by_the_next_catch_up(world):
+    """The alarm service published the confirmation to no one (notify's subscription not yet back at the
+    router after a restart): the next catch-up finds it in the alarm service's list; once only."""
+    start, fake, alarm_api, _ = world
+    srv = start(catch_up_s=0.5)
+    time.sleep(1.0)  # the catch-up at start found nothing
+    assert not fake.created()
+    ev = fall("confirmed", alarm_id="fall-7")
+    alarm_api.confirmed.append({"alarm_id": ev.alarm_id, "room": ev.room, "kind": ev.kind, "state": "confirmed", "reason": "on the floor for 60 s",
+                                "x": ev.x, "y": ev.y, "z": ev.z, "started": ev.started_ns / 1e9, "t": ev.started_ns / 1e9 + 60.0})
+    wait_until(lambda: len(fake.created()) == 2, timeout=10)
+    assert {c.resource for c in fake.created()} == {"Messages", "Calls"} and fake.created("Messages", DAUGHTER)
+    time.sleep(1.5)  # three more catch-ups: the alarm is known now
+    assert len(fake.created()) == 2
+    assert httpx.get(f"{srv.url}/status", timeout=5).json()["notify"]["catch_up"] == {"alarms": 1, "error": None}
+
+
 def test_500s_and_a_timeout_are_retried_with_backoff_and_the_sms_goes_out_once(world):
     start, fake, _, pub = world
     fake.script("Messages", status=500, times=2)

@@ -55,6 +55,9 @@ class CaptureParams(Model):
     ghost_edge_ratio: float = Field(
         2.0, ge=0.0, description="Outline ghosts: a still motion blob (no frame difference for learned_ghost_s, at least 1 s) whose outline is this many times more an edge of the background than of the frame is a ghost (what the background holds of someone who has gone) and is absorbed at once, even under a race that has not walked (not under one that has: a person); and someone who stood still while a background was learnt (start-up, lights back on) is told from a ghost by their outline and shows. 0: off."
     )
+    ghost_rest_s: float = Field(
+        3.0, ge=0.0, description="The rest of a ghost: a ghost heals in pieces (the pixels its person covered last, as they went, stop changing last), and the piece left has lost the part of its outline along what healed (the room there now, in the background and the frame alike). A still motion blob (as for outline ghosts) within 2 px of what was healed as a ghost in the last this many seconds whose remaining outline is more an edge of the background than of the frame (not the ghost_edge_ratio: the even split that tells someone standing there from a ghost) is the rest of that ghost and is absorbed at once. 0: off."
+    )
     colour_ghost_share: float = Field(
         0.2, ge=0.0, le=1.0, description="Colour ghosts: a still motion blob (as for outline ghosts) at least this share of whose background pixels match the colour model of a race that walked somewhere (the tracker's colour models say travelled: a person, tracked elsewhere now) ..."
     )

@@ -77,6 +77,9 @@ class NotifyConfig(Model):
     closing_check_s: float = Field(600.0, gt=0.0, description="A cancel, resolve or acknowledgement from the bus stops an escalation only once "
                                    "the alarm service's REST API confirms it; while the API cannot be asked the escalation goes on, and the "
                                    "event is asked about again for this long, then dropped (the alarm stays escalated).")
+    catch_up_s: float = Field(30.0, gt=0.0, description="The bus keeps no history: every this many seconds (and at start) notify asks the alarm service "
+                              "for its confirmed alarms and handles any it has not heard of (confirmed while notify was down, before its "
+                              "subscription reached the router, or lost on the way).")
     retry_initial_s: float = Field(1.0, gt=0.0, description="First retry delay after 429, 5xx or a network error; doubles each attempt.")
     retry_max_s: float = Field(120.0, gt=0.0, description="Largest retry delay.")
     max_attempts: int = Field(12, ge=1, description="Attempts of one notification before it is recorded as failed.")
