@@ -25,7 +25,7 @@ from services.common.colour import apply_boxes, cell_histograms_of, check_boxes,
 from services.common.config.capture import CaptureParams
 from services.common.schema import HIST_LEN, ColourModel, MaskFrame
 
-from .background import MotionDetector, PaperBackground
+from .background import Motion, MotionDetector, PaperBackground
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +56,7 @@ class CaptureCore:
         self._tracked: np.ndarray | None = None  # the tracked races' (widened) ROIs in the last frame
         self._settled: np.ndarray | None = None  # ... those of the races that have walked (people, not ghosts)
         self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are
+        self.learning_since: float | None = None  # since when (the background model's time) its background is being learnt, None: learnt
 
     # ----------------------------------------------------------------- input
     def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -95,15 +96,29 @@ class CaptureCore:
 
     # --------------------------------------------------------------- process
     def update(self, frame_bgr: np.ndarray, t: float) -> None:
-        """Run the background model only (nobody subscribes to the masks: skip the rest)."""
+        """Run the background model only (nobody subscribes to the masks, or they are not published: skip the rest);
+        ``t`` on the background model's clock (``process``'s ``steady``)."""
         bgr, grey = self._prepare(frame_bgr)
-        self.motion.apply(grey if bgr is None else bgr, t, None)
+        self._learning(self.motion.apply(grey if bgr is None else bgr, t, None), t)
 
-    def process(self, frame_bgr: np.ndarray, t: float, seq: int, models: list[ColourModel] | None = None) -> MaskFrame:
+    def learning_for(self, t: float) -> float:
+        """How long (at ``t``, the background model's clock) the background has been being learnt; 0 when it is learnt."""
+        return 0.0 if self.learning_since is None else max(0.0, t - self.learning_since)
+
+    def _learning(self, motion: Motion, t: float) -> None:
+        learning = motion.settling or motion.lighting_change
+        self.learning_since = (self.learning_since if self.learning_since is not None else t) if learning else None
+
+    def process(self, frame_bgr: np.ndarray, t: float, seq: int, models: list[ColourModel] | None = None,
+                steady: float | None = None) -> MaskFrame:
+        """One frame at ``t`` (the masks' time stamp); the background model runs on ``steady`` (a clock no one sets:
+        a wall clock stepped back would stall its learning and its ghost healing for as long), by default ``t``."""
         bgr, grey = self._prepare(frame_bgr)
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
-        motion = self.motion.apply(grey if bgr is None else bgr, t, self._protect if self.params.protect_tracked else None,
+        steady = t if steady is None else steady
+        motion = self.motion.apply(grey if bgr is None else bgr, steady, self._protect if self.params.protect_tracked else None,
                                    self._tracked if self.params.protect_tracked else None, self._settled, self._went)
+        self._learning(motion, steady)
         if bgr is not None and motion.image is not None and motion.image.ndim == 3:
             bgr = motion.image  # its colours under the background's light (follow_light)
         cols, rows = self.params.hist_grid

@@ -127,18 +127,22 @@ class CaptureService(Service):
         while not self.stopping.is_set():
             self.beat()
             frame = self.feed.take(0.5)
-            if frame is not None and self.feed.state == "online":  # not a frozen or blind camera's: as good as none
-                self.handle(frame.image, frame.t, frame.n)
+            if frame is not None and (self.feed.state == "online" or self.feed.unlearnt):  # not a frozen or blind camera's: as good as none
+                self.handle(frame.image, frame.t, frame.n, frame.steady)
 
-    def handle(self, image: np.ndarray, t: float, seq: int) -> None:
-        """One frame: run the core; publish its masks when somebody listens."""
+    def handle(self, image: np.ndarray, t: float, seq: int, steady: float | None = None) -> None:
+        """One frame at ``t`` (wall clock; ``steady``: a clock no one sets, by default ``t``): run the core; publish its
+        masks when somebody listens and the camera is online.  A background learnt for longer than ``learn_max_s``
+        (re-learnt after every lighting change: a light that never stays) makes the camera offline (``feed.unlearnt``,
+        told with its next frame); its frames go on being learnt from, and no masks are published meanwhile."""
         start = time.perf_counter()
+        steady = t if steady is None else steady
         try:
-            if not (self.bus.is_open and self.bus.has_subscribers(self.masks_key)):
-                self.core.update(image, t)
-                self.skipped += 1
+            if self.feed.unlearnt or not (self.bus.is_open and self.bus.has_subscribers(self.masks_key)):
+                self.core.update(image, steady)
+                self.skipped += not self.feed.unlearnt
                 return
-            mf = self.core.process(image, t, seq, self.current_models())
+            mf = self.core.process(image, t, seq, self.current_models(), steady=steady)
         except FrameError as exc:
             self.corrupt_frames += 1
             now = time.monotonic()
@@ -148,6 +152,9 @@ class CaptureService(Service):
             return
         finally:
             self.process_s += time.perf_counter() - start
+            self.feed.unlearnt = (f"cannot learn the room: its background has been re-learnt for over {self.core.params.learn_max_s:g} s "
+                                  "(the light changes all the time: a flickering light, a television in a dark room)"
+                                  if self.core.learning_for(steady) > self.core.params.learn_max_s else None)
         self.processed += 1
         self.lighting_changes += int(mf.lighting_change)
         payload = encode(Masks.from_frame(mf, self.room, src=f"capture/{self.instance}"))

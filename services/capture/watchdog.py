@@ -50,6 +50,7 @@ class Frame:
     image: np.ndarray
     t: float  # capture time, UTC seconds
     n: int  # frame number of this feed
+    steady: float  # ... and on a clock no one sets (monotonic for a live source; a file's media time): what the background model times
 
 
 class CameraFeed:
@@ -85,6 +86,7 @@ class CameraFeed:
         self._same_since: float | None = None  # ... and since when (monotonic) every frame was that image
         self._blind_since: float | None = None  # since when (monotonic) every frame looked at showed no image of a room ...
         self._blind_checked = -np.inf  # ... looked at every BLIND_CHECK_S
+        self.unlearnt: str | None = None  # why the processor cannot learn the room's background (set by it: learn_max_s), else None
 
     # ------------------------------------------------------------- reporting
     @property
@@ -204,11 +206,11 @@ class CameraFeed:
         now = time.monotonic()
         media = src.media_time
         if src.live or media is None:
-            t = time.time()
+            t, steady = time.time(), now
         else:
             if self._origin is None:
                 self._origin = time.time() - media
-            t = self._origin + media
+            t = steady = self._origin + media
         self.frames += 1
         self._last_frame = now
         self._times.append(now)
@@ -218,9 +220,11 @@ class CameraFeed:
         elif self._blind(image, now):
             self._set("offline", f"blind: no image of the room for over {self.params.blind_s:g} s (the lens covered, the camera turned "
                                  "to a blank surface, or too dark to see)")
+        elif self.unlearnt:
+            self._set("offline", self.unlearnt)
         else:
             self._set("online", "")
-        frame = Frame(image, t, self.frames)
+        frame = Frame(image, t, self.frames, steady)
         with self._cond:
             if src.live:
                 if self._slot is not None:

@@ -135,3 +135,26 @@ def test_infrared_camera_gives_motion_only_and_colour_camera_colour_too():
         assert (mf.colour == {}) == grey and (mf.race_hist == {}) == grey
         if grey:  # the infrared camera still sees the person move
             assert not mf.cell_hist.any() and np.mean(cover) > 0.3
+
+
+def test_a_wall_clock_stepped_back_mid_learning_does_not_stall_the_background():
+    """NTP steps the wall clock back 10 min (a box that booted with its clock ahead) while the background
+    is learnt: the masks carry the wall time, the background model runs on the steady clock and learns in
+    bootstrap_s as on any start (on the wall clock it waited the 10 min, its masks empty), and the walker is seen."""
+    step_s = -600.0
+    sim = simulation("walk")
+    core = CaptureCore(CaptureParams(), "cam1")
+    settling, seen = [], []
+    for i in range(int(6 * sim.fps)):
+        steady = i / sim.fps
+        wall = 1.77e9 + steady + (step_s if i >= 10 else 0.0)
+        r = sim.render("cam1", i)
+        mf = core.process(r.image, wall, i, steady=steady)
+        assert mf.t == wall
+        settling.append(mf.settling)
+        if steady >= 3.0:
+            seen.append(iou(mf.motion, r.labels > 0))
+    learnt = settling.index(False, 1)  # the first frame starts the background; the next ones learn it
+    assert 0 < learnt <= int(2.5 * sim.fps) and not any(settling[learnt:])
+    assert core.learning_for(6.0) == 0.0
+    assert np.mean(seen) >= 0.6

@@ -207,6 +207,24 @@ def test_a_covered_camera_is_offline_until_it_sees_the_room_again(router, make_s
                    lambda on: mode.update(now="covered" if on else "lit"), "blind: no image of the room for over 1.5 s")
 
 
+def test_a_camera_whose_light_never_stays_is_offline_until_a_background_is_learnt(router, make_site):
+    """A flickering tube, a television in a dark room: every jump of the light re-learns the background
+    and its masks are empty meanwhile (settling): frames arrive, nothing is seen.  Learning for over
+    learn_max_s: offline, masks stop; online again once the light stays and a background is learnt."""
+    import numpy as np
+
+    from tests.capture.conftest import FAST
+
+    walking, flicker = walking_frames(), {"on": False}
+
+    def frame(i):
+        img = walking(i)
+        return (img * 0.35).astype(np.uint8) if flicker["on"] and (i // 3) % 2 else img
+
+    _offline_while(router, make_site, frame, {**FAST, "learn_max_s": 1.5}, 2.5,
+                   lambda on: flicker.update(on=on), "cannot learn the room: its background has been re-learnt for over 1.5 s")
+
+
 def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):
     cam = MjpegServer(walking_frames(), fps=20).start()
     site, _ = make_site(cam.url)
