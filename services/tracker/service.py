@@ -65,6 +65,7 @@ class TrackerService(Service):
         self.lost_total = 0
         self.born_total = 0
         self.bad_masks = 0
+        self.bad_states = 0  # camera states not believed (unknown camera, or not on its own key)
 
     # ------------------------------------------------------------------ bus
     def on_bus_open(self) -> None:
@@ -77,6 +78,10 @@ class TrackerService(Service):
         if msg.camera not in self.core.rig.ids or msg.room != self.room.id:
             self.bad_masks += 1
             log.warning("tracker %s: masks from unknown camera %r of room %r on %s", self.room.id, msg.camera, msg.room, key)
+            return
+        if key != keys.masks(self.site.site, self.room.id, msg.camera):  # each capture may put on its own camera's key only (ACL)
+            self.bad_masks += 1
+            log.warning("tracker %s: masks on %s say they are camera %s's: not believed", self.room.id, key, msg.camera)
             return
         c = self.core.rig.ids.index(msg.camera)
         w, h = self.core.rig.size[c]
@@ -99,6 +104,10 @@ class TrackerService(Service):
 
     def _on_state(self, key: str, msg: Message) -> None:
         assert isinstance(msg, CameraState)
+        if msg.camera not in self.core.rig.ids or key != keys.camera_state(self.site.site, self.room.id, msg.camera):
+            self.bad_states += 1
+            log.warning("tracker %s: a camera state on %s for camera %r: not believed", self.room.id, key, msg.camera)
+            return
         self._camera_state[msg.camera] = msg.state
 
     # -------------------------------------------------------------- worker
@@ -168,7 +177,7 @@ class TrackerService(Service):
             "tracks": [t.to_dict() for t in self.core.tracks()],
             "cameras": {cid: {"last_mask_age_s": ages[cid], "state": self._camera_state.get(cid, "unknown"),
                               "voting": ages[cid] is not None and ages[cid] <= self.stale_s} for cid in ages},
-            "bad_masks": self.bad_masks,
+            "bad_masks": self.bad_masks, "bad_states": self.bad_states,
         }
 
     def metric_families(self):

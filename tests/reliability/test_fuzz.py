@@ -279,3 +279,22 @@ def test_the_ghosts_a_camera_reports_reach_the_tracker_once_though_newer_masks_r
                                                   ghosts=ghosts))))
     assert tracker._current()["cam1"].ghosts == [(10, 20, 40, 80), (100, 100, 120, 140)]
     assert tracker._current()["cam1"].ghosts == []  # the same masks again: no ghost twice
+
+
+def test_masks_and_camera_states_are_believed_only_on_their_own_cameras_key(handlers):
+    """The router lets each capture put on its own camera's keys only; a capture whose process an
+    attacker took over (it decodes streams from IP cameras) must not speak for the room's other
+    cameras: masks or a state whose camera differs from their key's are counted and dropped."""
+    tracker = handlers.tracker
+    motion = np.zeros((H, W), bool)
+    masks, states = tracker.bad_masks, tracker.bad_states
+    tracker._latest.pop("cam2", None)
+    tracker._camera_state.pop("cam2", None)
+    forged = Masks(room="living", camera="cam2", width=W, height=H, motion=pack_masks(motion))
+    tracker._on_masks(keys.masks(SITE, "living", "cam1"), decode(encode(forged)))
+    tracker._on_state(keys.camera_state(SITE, "living", "cam1"), CameraState(room="living", camera="cam2", state="online"))
+    tracker._on_state(keys.camera_state(SITE, "living", "cam9"), CameraState(room="living", camera="cam9", state="online"))
+    assert (tracker.bad_masks, tracker.bad_states) == (masks + 1, states + 2)
+    assert "cam2" not in tracker._latest and "cam2" not in tracker._camera_state and "cam9" not in tracker._camera_state
+    tracker._on_masks(keys.masks(SITE, "living", "cam2"), decode(encode(forged)))  # on its own key: taken
+    assert "cam2" in tracker._latest and tracker.bad_masks == masks + 1
