@@ -16,6 +16,7 @@ import zenoh
 
 from services.common import keys
 from services.common.bus import Bus
+from services.common.clock import Stamps
 from services.common.config.site import Site
 from services.common.messages import ServiceStatus
 from services.common.schema import AlarmEvent, CameraState, Track, Tracks
@@ -47,6 +48,7 @@ class Dashboard:
         if not 0.1 <= rate_hz <= 30.0:
             raise ValueError(f"rate_hz must be between 0.1 and 30 updates per second (got {rate_hz})")
         self.site, self.bus, self.clock = site, bus, clock
+        self.stamps = Stamps()  # each room's tracker's times on this clock: one stamped years ahead must not hide the next
         self.stopping = stopping or threading.Event()
         self.rate_hz = rate_hz
         self.view = SiteView(site, sample_s=min(0.2, 1.0 / rate_hz), height_s=height_s, gone_keep_s=trail_s)
@@ -96,7 +98,7 @@ class Dashboard:
         if len(tracks) + len(lost) < len(msg.tracks) + len(msg.lost):
             self.skipped["tracks: a track without an integer id or numeric position"] += 1
         with self.lock:
-            self.view.rooms[room].observe(msg.t_ns / 1e9, tracks, lost)
+            self.view.rooms[room].observe(self.stamps.at(room, msg.t_ns / 1e9, self.clock()), tracks, lost)
 
     def _on_alarm(self, key: str, msg: AlarmEvent) -> None:
         with self.lock:

@@ -167,3 +167,28 @@ def test_made_up_service_names_cannot_grow_the_health_table_without_bound():
     for i in range(2000):
         health.status("junk", f"i{i}", True, [], 1.0)
     assert len(health.services) <= 501
+
+
+def test_one_tracks_message_stamped_years_ahead_does_not_freeze_the_room():
+    """A tracker whose clock was wrong for one message (or that restarted after an NTP step back) stamped
+    it in 2199: the room's next iterations, on the right clock, still move its people (the hub puts every
+    tracker's times on its own clock, as the alarm service does)."""
+    from services.common import keys
+    from services.common.schema import Tracks
+    from services.dashboard.hub import Dashboard
+
+    now = {"t": 1_800_000_000.0}
+    dash = Dashboard(make_site(), bus=None, clock=lambda: now["t"])
+    key = keys.tracks("test-site", "living")
+
+    def send(t, x, z):
+        dash.on_tracks(key, Tracks(room="living", iteration=1, tracks=[Track(1, x, 2.0, z).to_dict()], lost=[], t_ns=int(t * 1e9)))
+
+    send(now["t"], 1.0, 1.1)
+    now["t"] += 1.0
+    send(7.2e9, 2.0, 1.1)  # 2198
+    for k in range(20):
+        now["t"] += 0.5
+        send(now["t"], 3.0, 0.2)  # on the floor
+    samples = dash.view.rooms["living"].people[1].samples
+    assert samples[-1][2:] == (3.0, 2.0, 0.2) and samples[-1][1] == pytest.approx(now["t"])
