@@ -165,7 +165,9 @@ def warnings(site: Site, site_dir: str, opts: Options) -> list[str]:
 
 def _container(opts: Options, command: list[str], check: str) -> dict[str, Any]:
     """What every container of the box has: the one image, restarts, no privileges, a read-only
-    root file system (writes go to the volumes, /data, and Docker's own /dev/shm), a healthcheck."""
+    root file system (writes go to the volumes, /data, and Docker's own /dev/shm), a healthcheck, and
+    logs of bounded size (a flood of warnings, one per bad message, must not fill the disk the alarm
+    store writes to: 3 files of 10 MB per container)."""
     return {
         "image": opts.image,
         "build": {"context": ".", "dockerfile": opts.dockerfile},
@@ -178,6 +180,7 @@ def _container(opts: Options, command: list[str], check: str) -> dict[str, Any]:
                         "interval": "15s", "timeout": "5s", "retries": 3, "start_period": "30s"},
         "cap_drop": ["ALL"],
         "security_opt": ["no-new-privileges:true"],
+        "logging": {"driver": "json-file", "options": {"max-size": "10m", "max-file": "3"}},
     }
 
 

@@ -119,6 +119,12 @@ def test_services_restart_wait_for_the_router_and_mount_the_site_read_only():
             assert "./deploy/examples:/config:ro" in svc["volumes"]
 
 
+def test_every_containers_logs_are_bounded():
+    """A flood of bad messages logs a warning each: Docker's logs must not fill the disk the alarm store writes to."""
+    for name, svc in compose_of(example_data())["services"].items():
+        assert svc["logging"] == {"driver": "json-file", "options": {"max-size": "10m", "max-file": "3"}}, name
+
+
 def test_databases_live_in_named_volumes_and_only_alarm_and_notify_are_published():
     doc = compose_of(example_data())
     assert doc["volumes"] == {"alarm-data": {}, "notify-data": {}}
