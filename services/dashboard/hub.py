@@ -105,6 +105,13 @@ class Dashboard:
             self.view.alarms.update(alarm_from_event(msg))
 
     def _on_status(self, key: str, msg: ServiceStatus) -> None:
+        try:
+            own = key == keys.status(self.site.site, msg.service, msg.instance)
+        except ValueError:  # a service or instance name no key could have
+            own = False
+        if not own:  # each service may put its own status only (ACL): one must not report "alarm/main ready" for another
+            self.skipped["status: not on its own service's key"] += 1
+            return
         with self.lock:
             self.view.health.status(msg.service, msg.instance, msg.ready, msg.reasons, self.clock())
 

@@ -179,7 +179,7 @@ def test_one_tracks_message_stamped_years_ahead_does_not_freeze_the_room():
 
     now = {"t": 1_800_000_000.0}
     dash = Dashboard(make_site(), bus=None, clock=lambda: now["t"])
-    key = keys.tracks("test-site", "living")
+    key = keys.tracks(dash.site.site, "living")
 
     def send(t, x, z):
         dash.on_tracks(key, Tracks(room="living", iteration=1, tracks=[Track(1, x, 2.0, z).to_dict()], lost=[], t_ns=int(t * 1e9)))
@@ -192,3 +192,21 @@ def test_one_tracks_message_stamped_years_ahead_does_not_freeze_the_room():
         send(now["t"], 3.0, 0.2)  # on the floor
     samples = dash.view.rooms["living"].people[1].samples
     assert samples[-1][2:] == (3.0, 2.0, 0.2) and samples[-1][1] == pytest.approx(now["t"])
+
+
+def test_a_status_is_shown_only_for_the_service_whose_key_it_came_on():
+    """The router lets each service put its own status only; a status body naming another service (a
+    taken-over capture saying 'alarm/main ready') is dropped and counted."""
+    from services.common import keys
+    from services.common.messages import ServiceStatus
+    from services.dashboard.hub import Dashboard
+
+    dash = Dashboard(make_site(), bus=None, clock=lambda: 1_800_000_000.0)
+    forged = ServiceStatus(service="alarm", instance="main", ready=True, reasons=[])
+    dash._on_status(keys.status(dash.site.site, "capture", "living-cam1"), forged)
+    assert dash.skipped["status: not on its own service's key"] == 1
+    alarm = lambda: next(s for s in dash.view.health.snapshot(1_800_000_000.0)["services"] if s["service"] == "alarm")  # noqa: E731
+    assert alarm()["ready"] is None
+    dash._on_status(keys.status(dash.site.site, "alarm", "main"), forged)
+    assert dash.skipped["status: not on its own service's key"] == 1
+    assert alarm()["ready"] is True
