@@ -81,3 +81,28 @@ def test_someone_who_sat_through_a_restart_leaves_no_phantom_when_they_get_up():
     assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
     after = [tracks for t, tracks, _ in run.steps if t >= 50.0]
     assert after and all(len(tracks) == 1 for tracks in after)
+
+
+def test_someone_who_lay_on_a_high_sofa_through_a_restart_leaves_no_phantom_when_they_get_up():
+    """lie-sofa-high from 20 s: ivan lies still on a 0.52 m sofa while the cameras start.  As he sits up
+    and swings his legs off, a race slides along him as fast as a walk with a top of 1.1 m (a sitting
+    man's): it counted as a person who walked, shielded the ghost of where he lay from healing and stayed
+    on it, published for 13.6 s after he left.  Sitting up is not walking (BodyParams.walk_min_top_m)."""
+    run = run_scenario("lie-sofa-high", 56.0, seed=0, alarms=True, start_s=20.0, warmup_s=22.0)
+    s = run.summary
+    assert s["longest_phantom_s"] < 2.0, s
+    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
+    after = [tracks for t, tracks, _ in run.steps if t >= 52.0]
+    assert after and all(len(tracks) == 1 for tracks in after)
+
+
+def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fall():
+    """day-in-the-flat from 300 s, seed 1: rose stands at the kitchen counter, before a striped wall, while the
+    cameras start, and walks off at 351 s.  Her ghost healed in pieces; the strip she walked off through,
+    whose outline was 1.7 times more an edge of the background than of the frame, stayed in one view, and
+    the race on what the views left of it sank to 0.28 m: a fall confirmed at 363.7 s.  The rest of a
+    ghost heals with it (CaptureParams.ghost_rest_s)."""
+    run = run_scenario("day-in-the-flat", 372.0, seed=1, alarms=True, rules={"fall": {"dwell_s": 10}}, start_s=300.0,
+                       warmup_s=302.0)
+    assert run.summary["longest_phantom_s"] < 2.0, run.summary
+    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
