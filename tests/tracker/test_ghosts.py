@@ -69,18 +69,23 @@ def test_a_race_that_has_not_walked_anywhere_dies_with_the_ghost_healed_under_it
         assert alive and not out.lost
 
 
+def _restart_leaves_no_phantom(name: str, until: float, start_s: float, alone_from: float | None, **kw) -> None:
+    """``name`` with the cameras starting at ``start_s`` (someone in the first background), to ``until``: no
+    phantom over 2 s, no fall alarm, and (from ``alone_from``) one track, on the person."""
+    run = run_scenario(name, until, alarms=True, start_s=start_s, warmup_s=start_s + 2.0, **kw)
+    assert run.summary["longest_phantom_s"] < 2.0, run.summary
+    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
+    if alone_from is not None:
+        after = [tracks for t, tracks, _ in run.steps if t >= alone_from]
+        assert after and all(len(tracks) == 1 for tracks in after)
+
+
 def test_someone_who_sat_through_a_restart_leaves_no_phantom_when_they_get_up():
     """sit-armchair-getup from 15 s: the system starts while sam sits still in the armchair (the
     first background holds her).  At 44 s she gets up and walks off; her ghost in the armchair
     was published as a person for 29 s.  Capture heals it by her colours (in the background, not
     in the frame), the race on it dies with it: no phantom over 2 s, and no alarm."""
-    run = run_scenario("sit-armchair-getup", 75.0, seed=0, alarms=True, capture={"beta_s": 15.0}, start_s=15.0,
-                       warmup_s=17.0)
-    s = run.summary
-    assert s["longest_phantom_s"] < 2.0, s
-    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
-    after = [tracks for t, tracks, _ in run.steps if t >= 50.0]
-    assert after and all(len(tracks) == 1 for tracks in after)
+    _restart_leaves_no_phantom("sit-armchair-getup", 75.0, 15.0, 50.0, seed=0, capture={"beta_s": 15.0})
 
 
 def test_someone_who_lay_on_a_high_sofa_through_a_restart_leaves_no_phantom_when_they_get_up():
@@ -88,12 +93,7 @@ def test_someone_who_lay_on_a_high_sofa_through_a_restart_leaves_no_phantom_when
     and swings his legs off, a race slides along him as fast as a walk with a top of 1.1 m (a sitting
     man's): it counted as a person who walked, shielded the ghost of where he lay from healing and stayed
     on it, published for 13.6 s after he left.  Sitting up is not walking (BodyParams.walk_min_top_m)."""
-    run = run_scenario("lie-sofa-high", 56.0, seed=0, alarms=True, start_s=20.0, warmup_s=22.0)
-    s = run.summary
-    assert s["longest_phantom_s"] < 2.0, s
-    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
-    after = [tracks for t, tracks, _ in run.steps if t >= 52.0]
-    assert after and all(len(tracks) == 1 for tracks in after)
+    _restart_leaves_no_phantom("lie-sofa-high", 56.0, 20.0, 52.0, seed=0)
 
 
 def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fall():
@@ -102,7 +102,4 @@ def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fal
     whose outline was 1.7 times more an edge of the background than of the frame, stayed in one view, and
     the race on what the views left of it sank to 0.28 m: a fall confirmed at 363.7 s.  The rest of a
     ghost heals with it (CaptureParams.ghost_rest_s)."""
-    run = run_scenario("day-in-the-flat", 372.0, seed=1, alarms=True, rules={"fall": {"dwell_s": 10}}, start_s=300.0,
-                       warmup_s=302.0)
-    assert run.summary["longest_phantom_s"] < 2.0, run.summary
-    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
+    _restart_leaves_no_phantom("day-in-the-flat", 372.0, 300.0, None, seed=1, rules={"fall": {"dwell_s": 10}})
