@@ -401,7 +401,9 @@ class PaperBackground(MotionDetector):
                 self._learned_ghosts = None
         if protect is not None:
             still &= ~np.asarray(protect, dtype=bool)
-        ghosts = self._outline_ghosts(image, t, mask) | self._ghost_rests(image, t, mask)
+        ghosts = self._outline_ghosts(image, t, mask)
+        rests = self._ghost_rests(image, t, mask)
+        ghosts |= rests
         if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
             ghosts &= ~np.asarray(settled, dtype=bool)
         ghosts |= self._colour_ghosts(image, t, mask, colours)
@@ -410,7 +412,7 @@ class PaperBackground(MotionDetector):
         if ghosts.any():  # told to the tracker (the largest few): a race that stood on them stood on no one
             if self._ghost_at is None or self._ghost_at.shape != ghosts.shape:
                 self._ghost_at = np.full(ghosts.shape, -np.inf)
-            self._ghost_at[ghosts] = t
+            self._ghost_at[ghosts & ~rests] = t  # a rest is no ghost to heal more rests of: they do not chain
             n, _, stats, _ = cv2.connectedComponentsWithStats(ghosts.view(np.uint8), connectivity=8)
             largest = stats[1:][np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable")[:MAX_GHOST_BOXES]]
             self._healed = [(int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in largest]
@@ -457,10 +459,12 @@ class PaperBackground(MotionDetector):
         front of a striped wall healed but for the strip they walked off through, whose outline
         was 1.7 times more an edge of the background than of the frame, short of
         ``ghost_edge_ratio``, and the race on what the views left of it sank to 0.3 m (a false fall).
-        A still blob within 2 px of what was healed as a ghost in that time is judged on the rest of
-        its outline, and is the rest of the ghost when that is more an edge of the background than
-        of the frame (``ARRIVAL_EDGE_RATIO``, the even split that tells someone standing there:
-        their outline is an edge of the frame).
+        A still blob within 2 px of what was healed as a ghost in that time, and no larger than what
+        healed there (the piece left, not a person beside a piece of them taken for a ghost), is
+        judged on the rest of its outline, and is the rest of the ghost when that is more an edge of
+        the background than of the frame (``ARRIVAL_EDGE_RATIO``, the even split that tells someone
+        standing there: their outline is an edge of the frame).  Rests are not ghosts that more
+        rests are looked for beside: they do not chain.
         """
         if self.p.ghost_rest_s <= 0 or self.p.ghost_edge_ratio <= 0 or self._ghost_at is None:
             return np.zeros(mask.shape, bool)
@@ -469,11 +473,21 @@ class PaperBackground(MotionDetector):
             return np.zeros(mask.shape, bool)
         still = self._still_blobs(t, mask)
         n, labels = cv2.connectedComponents(still, connectivity=8)
-        touching = np.unique(labels[cv2.dilate(recent, _KERNEL, iterations=2).view(bool) & still.view(bool)])
-        touching = touching[touching > 0]
-        if n <= 1 or not len(touching):
+        near = cv2.dilate(recent, _KERNEL, iterations=2)
+        m, healed, stats, _ = cv2.connectedComponentsWithStats(near, connectivity=8)
+        both = near.view(bool) & still.view(bool)
+        if n <= 1 or not both.any():
             return np.zeros(mask.shape, bool)
-        rests = np.isin(labels, touching).view(np.uint8)
+        # each still blob against the healed pieces it touches: (blob, piece) pairs, the pieces' areas summed per blob
+        pairs = np.unique(labels[both].astype(np.int64) * m + healed[both], return_index=False)
+        blob, piece = pairs // m, pairs % m
+        area = np.bincount(blob, weights=stats[piece, cv2.CC_STAT_AREA], minlength=n)
+        size = np.bincount(labels.ravel(), minlength=n)
+        ok = (area > 0) & (size <= area)
+        ok[0] = False
+        if not ok.any():
+            return np.zeros(mask.shape, bool)
+        rests = ok[labels].view(np.uint8)
         return _outline_wins(rests, self.background, image, ARRIVAL_EDGE_RATIO, beside=(mask & (1 - still)) | recent)
 
     def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray,

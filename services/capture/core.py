@@ -56,7 +56,8 @@ class CaptureCore:
         self._tracked: np.ndarray | None = None  # the tracked races' (widened) ROIs in the last frame
         self._settled: np.ndarray | None = None  # ... those of the races that have walked (people, not ghosts)
         self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are
-        self.learning_since: float | None = None  # since when (the background model's time) its background is being learnt, None: learnt
+        self.learning_since: float | None = None  # since when (the background model's time) its background is being learnt, None: learnt ...
+        self._learnt_at: float | None = None  # ... and since when it has been learnt again (learn_steady_s)
 
     # ----------------------------------------------------------------- input
     def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -102,12 +103,18 @@ class CaptureCore:
         self._learning(self.motion.apply(grey if bgr is None else bgr, t, None), t)
 
     def learning_for(self, t: float) -> float:
-        """How long (at ``t``, the background model's clock) the background has been being learnt; 0 when it is learnt."""
+        """How long (at ``t``, the background model's clock) the background has been being learnt, counting the
+        spells between re-learnings shorter than ``learn_steady_s``; 0 when it is learnt."""
         return 0.0 if self.learning_since is None else max(0.0, t - self.learning_since)
 
     def _learning(self, motion: Motion, t: float) -> None:
-        learning = motion.settling or motion.lighting_change
-        self.learning_since = (self.learning_since if self.learning_since is not None else t) if learning else None
+        if motion.settling or motion.lighting_change:
+            self._learnt_at = None
+            self.learning_since = t if self.learning_since is None else self.learning_since
+        elif self.learning_since is not None:
+            self._learnt_at = t if self._learnt_at is None else self._learnt_at
+            if t - self._learnt_at >= self.params.learn_steady_s:
+                self.learning_since = self._learnt_at = None
 
     def process(self, frame_bgr: np.ndarray, t: float, seq: int, models: list[ColourModel] | None = None,
                 steady: float | None = None) -> MaskFrame:

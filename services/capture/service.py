@@ -4,7 +4,8 @@ Threads: the feed's reader (:mod:`.watchdog`), a processor (frame -> core -> Mas
 monitor (stall checks, camera state every ``state_period_s``).  Bus:
 
 - publishes ``Masks`` on ``eldercare/<site>/<room>/cam/<camera>/masks`` with DROP congestion
-  control (a stale mask is worthless); when nobody subscribes only the background model runs;
+  control (a stale mask is worthless); when nobody subscribes, or the camera cannot learn the room's
+  background (``learn_max_s``: offline), only the background model runs, on the steady clock;
 - publishes ``CameraState`` on ``.../cam/<camera>/state`` on every change and every 2 s;
 - applies the latest ``ColourModels`` of ``eldercare/<site>/<room>/colour`` (models older than
   ``MODELS_TTL_S`` are dropped: a dead tracker's races are not masked forever).

@@ -10,7 +10,9 @@ States (published as :class:`~services.common.schema.CameraState`):
   driver hung: a sensor's noise makes two frames of a real camera differ); frames still flow and it
   is online again with the first one that differs; or every frame of the last ``blind_s`` showed no
   image of a room (the lens covered, the camera turned to a blank surface, a room too dark to see in:
-  a sensor's noise still makes such frames differ); online again with the first frame that shows one.
+  a sensor's noise still makes such frames differ); online again with the first frame that shows one;
+  or the processor cannot learn the room's background (``unlearnt``, set by it: re-learnt for over
+  ``learn_max_s``, the light never staying); online again once a background is learnt.
 
 Reopening backs off from ``reconnect_backoff_s[0]`` doubling to ``reconnect_backoff_s[1]``, and
 starts again from the first delay once a frame arrives.  A read that blocks longer than the
@@ -215,13 +217,14 @@ class CameraFeed:
         self._last_frame = now
         self._times.append(now)
         self._delay = self.params.reconnect_backoff_s[0]
+        unlearnt = self.unlearnt  # once: the processor's thread sets it
         if self._frozen(image, now):
             self._set("offline", f"frozen: the same image for over {self.params.frozen_s:g} s (the camera, its encoder or its driver hung)")
         elif self._blind(image, now):
             self._set("offline", f"blind: no image of the room for over {self.params.blind_s:g} s (the lens covered, the camera turned "
                                  "to a blank surface, or too dark to see)")
-        elif self.unlearnt:
-            self._set("offline", self.unlearnt)
+        elif unlearnt:
+            self._set("offline", unlearnt)
         else:
             self._set("online", "")
         frame = Frame(image, t, self.frames, steady)

@@ -137,6 +137,7 @@ class NotifyService(Service):
         ep = site.services.notify
         self.caught_up = 0
         self.catch_up_error: str | None = None
+        self._caught: set[str] = set()  # confirmed alarms the catch-up handed over (the alarm service still lists them)
         super().__init__(site, "main", host or ep.host, port or ep.port, bus_cfg)
 
     # ---------------------------------------------------------------- hooks
@@ -467,9 +468,15 @@ class NotifyService(Service):
                 delay = min(delay * 2, self.cfg.catch_up_s)
                 continue
             self.catch_up_error, delay = None, 1.0
+            listed = {row.get("alarm_id") for row in rows if isinstance(row, dict) and isinstance(row.get("alarm_id"), str)}
+            self._caught &= listed  # forgotten once the alarm service no longer lists it as confirmed
             for row in rows:
+                aid = row.get("alarm_id") if isinstance(row, dict) else None
+                if not isinstance(aid, str):
+                    log.warning("notify: catch-up: a row without an alarm id from %s: %.200r", url, row)
+                    continue
                 with self._lock:
-                    known = isinstance(row, dict) and row.get("alarm_id") in self.core.cases
+                    known = aid in self.core.cases or aid in self._caught  # handled, or handed over already (an ignored kind opens no case)
                 if known:
                     continue
                 try:
@@ -480,7 +487,13 @@ class NotifyService(Service):
                     ev.check_fields()
                     ev.validate()
                 except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as exc:  # DecodeError is a ValueError
-                    log.warning("notify: catch-up: cannot use alarm %r from %s: %s", row.get("alarm_id") if isinstance(row, dict) else row, url, exc)
+                    log.warning("notify: catch-up: cannot use alarm %r from %s: %s", aid, url, exc)
+                    continue
+                # resolved or cancelled since the list was made (its closing event, with no case yet, was nothing to stop):
+                # not opened; an alarm service that cannot say now is believed as it listed it (better twice than never)
+                state, _ = alarm_state(alarm_api_url(self.site), aid, secret("api_token"), self.cfg.request_timeout_s)
+                self._caught.add(aid)
+                if state is not None and state != "confirmed":
                     continue
                 self.caught_up += 1
                 log.warning("notify: catch-up: alarm %s is confirmed and notify had not heard of it", ev.alarm_id)

@@ -216,7 +216,7 @@ class BodyModel:
             info.top = float(tops[r]) if info.top is None else (1 - a) * info.top + a * float(tops[r])
             # walking upright: the top is their stature (not sitting down or lying on a sofa, the race
             # moving as fast along the body; a top well under the stature learned so far is not a walk)
-            upright = info.top >= max(p.walk_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
+            upright = info.top >= max(p.upright_min_top_m, p.standing_fraction * (info.stature or 0.0)) and r not in bodies
             # a top rising faster than a walk's is someone getting up (fall-getup: 1.22 m learned for 1.68 m)
             rising = before is not None and dt > 0 and info.top - before > p.walk_top_speed * dt
             if rising:

@@ -28,6 +28,7 @@ log = logging.getLogger(__name__)
 
 
 TRACK_ID_SPAN = 2**31 - 2**24  # ids stay under the colour models' limit of 2**31, with 2**24 births after the first
+WARN_EVERY_S = 10.0  # a flood of bad messages logs one line per this long for each kind of fault (all are counted)
 
 
 def first_track_id() -> int:
@@ -66,6 +67,7 @@ class TrackerService(Service):
         self.born_total = 0
         self.bad_masks = 0
         self.bad_states = 0  # camera states not believed (unknown camera, or not on its own key)
+        self._warned: dict[str, float] = {}  # what was warned of, when (monotonic): a flood of bad messages logs one line per WARN_EVERY_S
 
     # ------------------------------------------------------------------ bus
     def on_bus_open(self) -> None:
@@ -77,23 +79,23 @@ class TrackerService(Service):
         assert isinstance(msg, Masks)
         if msg.camera not in self.core.rig.ids or msg.room != self.room.id:
             self.bad_masks += 1
-            log.warning("tracker %s: masks from unknown camera %r of room %r on %s", self.room.id, msg.camera, msg.room, key)
+            self._warn("unknown camera", "tracker %s: masks from unknown camera %r of room %r on %s", self.room.id, msg.camera, msg.room, key)
             return
         if key != keys.masks(self.site.site, self.room.id, msg.camera):  # each capture may put on its own camera's key only (ACL)
             self.bad_masks += 1
-            log.warning("tracker %s: masks on %s say they are camera %s's: not believed", self.room.id, key, msg.camera)
+            self._warn("key", "tracker %s: masks on %s say they are camera %s's: not believed", self.room.id, key, msg.camera)
             return
         c = self.core.rig.ids.index(msg.camera)
         w, h = self.core.rig.size[c]
         if (msg.width, msg.height) != (w, h):
             self.bad_masks += 1
-            log.warning("tracker %s: camera %s sends %dx%d masks, its calibration is %dx%d", self.room.id, msg.camera, msg.width, msg.height, w, h)
+            self._warn(f"size {msg.camera}", "tracker %s: camera %s sends %dx%d masks, its calibration is %dx%d", self.room.id, msg.camera, msg.width, msg.height, w, h)
             return
         try:
             frame = msg.to_frame()  # inflates the masks, capped at the declared size
         except DecodeError as exc:
             self.bad_masks += 1
-            log.warning("tracker %s: masks from %s cannot be unpacked: %s", self.room.id, msg.camera, exc)
+            self._warn(f"unpack {msg.camera}", "tracker %s: masks from %s cannot be unpacked: %s", self.room.id, msg.camera, exc)
             return
         with self._lock:
             pending = self._ghosts.setdefault(msg.camera, [])
@@ -102,11 +104,18 @@ class TrackerService(Service):
             self._latest[msg.camera] = (time.monotonic(), frame)
         self._new.set()
 
+    def _warn(self, what: str, fmt: str, *args) -> None:
+        """A warning, once per ``WARN_EVERY_S`` for each ``what`` (the messages are counted all the same)."""
+        now = time.monotonic()
+        if now - self._warned.get(what, -WARN_EVERY_S) >= WARN_EVERY_S:
+            self._warned[what] = now
+            log.warning(fmt, *args)
+
     def _on_state(self, key: str, msg: Message) -> None:
         assert isinstance(msg, CameraState)
         if msg.camera not in self.core.rig.ids or key != keys.camera_state(self.site.site, self.room.id, msg.camera):
             self.bad_states += 1
-            log.warning("tracker %s: a camera state on %s for camera %r: not believed", self.room.id, key, msg.camera)
+            self._warn("state", "tracker %s: a camera state on %s for camera %r: not believed", self.room.id, key, msg.camera)
             return
         self._camera_state[msg.camera] = msg.state
 

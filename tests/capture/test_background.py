@@ -361,3 +361,28 @@ def test_the_ghost_of_someone_who_sat_through_start_up_heals_by_their_colours_un
     else:
         assert late > 0.3, late
         assert not reported
+
+
+def test_a_still_person_beside_a_piece_of_them_healed_as_a_ghost_is_not_its_rest():
+    """Someone in the start-up background steps 0.3 m aside and stands still before a striped wall, in
+    clothes close to its colours; the outline test wrongly heals a piece of them (about a tenth).  The rest
+    of a ghost is no larger than what healed beside it: the person (ten times that) is not taken for
+    the rest of it, and stays as much seen as with rests off."""
+    def cover(rest_s):
+        room = Room()
+        for x in range(0, 320, 8):
+            room.background[:200, x:x + 4] *= 0.75
+        det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_rest_s=rest_s))
+        leave = int(4 * FPS)
+        at = lambda i: [Person(x=100 + 37 * min(max(0, i - leave), 12) / 12, y=215, shirt=(150, 165, 175), trousers=(135, 150, 160))]  # noqa: E731
+        person = room.render(at(leave + 12))[1] > 0
+        seen = []
+        for i in range(leave + int(8 * FPS)):
+            img, lab = room.render(at(i))
+            ys, xs = (lab > 0).nonzero()
+            box = np.zeros_like(person)
+            box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True
+            m = det.apply(img, 1.77e9 + i / FPS, tracked=box)
+            seen.append((m.mask & person).mean() / person.mean())
+        return min(seen[-int(4 * FPS):])
+    assert cover(3.0) >= cover(0.0) - 0.02 and cover(3.0) > 0.5

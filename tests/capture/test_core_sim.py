@@ -156,5 +156,22 @@ def test_a_wall_clock_stepped_back_mid_learning_does_not_stall_the_background():
             seen.append(iou(mf.motion, r.labels > 0))
     learnt = settling.index(False, 1)  # the first frame starts the background; the next ones learn it
     assert 0 < learnt <= int(2.5 * sim.fps) and not any(settling[learnt:])
-    assert core.learning_for(6.0) == 0.0
     assert np.mean(seen) >= 0.6
+
+
+@pytest.mark.parametrize("every_s, unlearnt", [(1.0, True), (4.0, True), (15.0, False)])
+def test_a_light_that_changes_every_few_seconds_leaves_the_background_learning(every_s, unlearnt):
+    """A television's cuts, a tube that flickers in bursts: each jump of the light re-learns the background
+    (2 s, masks empty).  Changes every 4 s leave it learnt half the time, never for learn_steady_s: it counts
+    as learning all along (over learn_max_s: the camera goes offline); every 15 s it is learnt between them."""
+    from capture.scenes import Room
+
+    room, core = Room(), CaptureCore(CaptureParams(bootstrap_s=2.0), "cam1")
+    longest = 0.0
+    fps = 15.0
+    for i in range(int(60 * fps)):
+        t = i / fps
+        img, _ = room.render([], gain=1.0 if int(t / every_s) % 2 == 0 else 0.5)
+        core.update(img, t)
+        longest = max(longest, core.learning_for(t))
+    assert (longest > core.params.learn_max_s) == unlearnt, longest

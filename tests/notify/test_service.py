@@ -65,12 +65,16 @@ def test_a_confirmed_fall_sends_sms_and_call_and_status_callbacks_record_deliver
 
 def test_a_confirmed_fall_whose_event_never_reached_notify_is_notified_by_the_next_catch_up(world):
     """The alarm service published the confirmation to no one (notify's subscription not yet back at the
-    router after a restart): the next catch-up finds it in the alarm service's list; once only."""
+    router after a restart): the next catch-up finds it in the alarm service's list; once only.  One the
+    list still had but that was resolved since is not notified."""
     start, fake, alarm_api, _ = world
     srv = start(catch_up_s=0.5)
     time.sleep(1.0)  # the catch-up at start found nothing
     assert not fake.created()
     ev = fall("confirmed", alarm_id="fall-7")
+    STATES["fall-7"], STATES["fall-8"] = "confirmed", "resolved"  # fall-8: resolved since the list was made
+    alarm_api.confirmed.append({"alarm_id": "fall-8", "room": ev.room, "kind": ev.kind, "state": "confirmed", "reason": "on the floor for 60 s",
+                                "x": ev.x, "y": ev.y, "z": ev.z, "started": ev.started_ns / 1e9, "t": ev.started_ns / 1e9 + 60.0})
     alarm_api.confirmed.append({"alarm_id": ev.alarm_id, "room": ev.room, "kind": ev.kind, "state": "confirmed", "reason": "on the floor for 60 s",
                                 "x": ev.x, "y": ev.y, "z": ev.z, "started": ev.started_ns / 1e9, "t": ev.started_ns / 1e9 + 60.0})
     wait_until(lambda: len(fake.created()) == 2, timeout=10)

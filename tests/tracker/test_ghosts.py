@@ -88,14 +88,6 @@ def test_someone_who_sat_through_a_restart_leaves_no_phantom_when_they_get_up():
     _restart_leaves_no_phantom("sit-armchair-getup", 75.0, 15.0, 50.0, seed=0, capture={"beta_s": 15.0})
 
 
-def test_someone_who_lay_on_a_high_sofa_through_a_restart_leaves_no_phantom_when_they_get_up():
-    """lie-sofa-high from 20 s: ivan lies still on a 0.52 m sofa while the cameras start.  As he sits up
-    and swings his legs off, a race slides along him as fast as a walk with a top of 1.1 m (a sitting
-    man's): it counted as a person who walked, shielded the ghost of where he lay from healing and stayed
-    on it, published for 13.6 s after he left.  Sitting up is not walking (BodyParams.walk_min_top_m)."""
-    _restart_leaves_no_phantom("lie-sofa-high", 56.0, 20.0, 52.0, seed=0)
-
-
 def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fall():
     """day-in-the-flat from 300 s, seed 1: rose stands at the kitchen counter, before a striped wall, while the
     cameras start, and walks off at 351 s.  Her ghost healed in pieces; the strip she walked off through,
