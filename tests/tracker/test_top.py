@@ -81,8 +81,9 @@ def test_a_sit_down_does_not_teach_a_stature():
     d = _luis(run, 5.0, 20.0)
     assert len(d) > 150
     assert np.median(np.abs(d[:, 1])) < 0.15, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
-    race = min(run.pipeline.tracker.races.info, key=lambda r: np.linalg.norm(r.centre - [1.43, 1.23]) if r.centre is not None else 9)
-    assert race.sank and not race.travelled and race.stature < 1.5, (race.stature, race.stature_samples)  # what the sit-down taught
+    # not only most of the time: the stature a sit-down taught (1.45 m from 4 samples with the masks of
+    # 9bb6f3a, none taken while the top sank fast) must not hold him high for long either
+    assert np.percentile(np.abs(d[:, 1]), 95) < 0.19, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
 
 
 def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_walk():
