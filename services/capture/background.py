@@ -479,7 +479,7 @@ class PaperBackground(MotionDetector):
         if n <= 1 or not both.any():
             return np.zeros(mask.shape, bool)
         # each still blob against the healed pieces it touches: (blob, piece) pairs, the pieces' areas summed per blob
-        pairs = np.unique(labels[both].astype(np.int64) * m + healed[both], return_index=False)
+        pairs = np.unique(labels[both].astype(np.int64) * m + healed[both])
         blob, piece = pairs // m, pairs % m
         area = np.bincount(blob, weights=stats[piece, cv2.CC_STAT_AREA], minlength=n)
         size = np.bincount(labels.ravel(), minlength=n)

@@ -247,4 +247,6 @@ def render_masks(mf: MaskFrame, colours: dict[int, str]) -> bytes:
         out[mask] = (int(hexa[4:6], 16), int(hexa[2:4], 16), int(hexa[0:2], 16))
     out[mf.motion] = 255
     ok, png = cv2.imencode(".png", out)
+    if not ok:  # pragma: no cover - OpenCV always encodes a plain BGR image
+        raise RuntimeError("PNG encoding failed")
     return png.tobytes()

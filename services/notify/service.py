@@ -454,7 +454,8 @@ class NotifyService(Service):
         then publishes to no one) would never be notified.  So at start and every ``catch_up_s``
         ask the alarm service for its confirmed alarms and treat each one notify has no case of as
         a live event; retried with backoff while the alarm service does not answer."""
-        url = f"{alarm_api_url(self.site).rstrip('/')}/alarms?state=confirmed&limit=200"
+        base = alarm_api_url(self.site)
+        url = f"{base.rstrip('/')}/alarms?state=confirmed&limit=200"
         delay = 1.0
         while not self.stopping.is_set():
             try:
@@ -491,7 +492,7 @@ class NotifyService(Service):
                     continue
                 # resolved or cancelled since the list was made (its closing event, with no case yet, was nothing to stop):
                 # not opened; an alarm service that cannot say now is believed as it listed it (better twice than never)
-                state, _ = alarm_state(alarm_api_url(self.site), aid, secret("api_token"), self.cfg.request_timeout_s)
+                state, _ = alarm_state(base, aid, secret("api_token"), self.cfg.request_timeout_s)
                 self._caught.add(aid)
                 if state is not None and state != "confirmed":
                     continue

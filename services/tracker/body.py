@@ -176,8 +176,13 @@ class BodyModel:
         self.height = height  # the room's: the top's column reaches this high
         self.floor = floor  # the minimum probability of eqs. 2 and 5
         self.view_support = view_support  # a camera supports a column height when its eq. 4 value reaches this
-        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)  # the columns round a still race (top_reach_m): (Q, 2) offsets
-        self.ring = np.concatenate([np.zeros((0, 2))] + [np.column_stack([np.cos(a), np.sin(a)]) * r for r in params.top_reach_m])
+        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+        around = np.column_stack([np.cos(a), np.sin(a)])  # (8, 2) unit offsets
+        self.ring = np.concatenate([np.zeros((0, 2))] + [around * r for r in params.top_reach_m])  # the columns round a still race (top_reach_m)
+        self.seat_ring = np.vstack([np.zeros((1, 2)), around * params.seat_ring_m])  # the seat probe's columns: the centre and a ring
+        g = np.arange(-params.centre_half_m, params.centre_half_m + 1e-9, params.probe_step_m)
+        gx, gy = np.meshgrid(g, g)
+        self.centre_grid = np.column_stack([gx.ravel(), gy.ravel()])  # (G, 2) the centre probe's grid round a person
 
     # ------------------------------------------------------------------ the entry point
     def update(self, t: float, dt: float, count: int) -> None:
@@ -324,10 +329,7 @@ class BodyModel:
         probe = np.flatnonzero((tops >= p.lying_top_m) & (speed < p.walking_speed))
         if not len(probe) or self.fitness.active.sum() < 2:
             return out, stooped
-        step = p.probe_step_m
-        g = np.arange(-p.centre_half_m, p.centre_half_m + 1e-9, step)
-        gx, gy = np.meshgrid(g, g)
-        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        step, grid = p.probe_step_m, self.centre_grid
         G, L = len(grid), len(p.centre_levels)
         P = len(probe)
         rivals = np.ones((P, R), bool)  # a grid point nearer another race belongs to that one
@@ -557,9 +559,7 @@ class BodyModel:
         chest is not supported, 0 for someone standing (their legs reach the floor); and (len(which),) whether
         there is a lap on it (the hull's largest section at ``seat_lap_m`` over it is larger than at the chest
         and than ``seat_lap_min_m2``: not a standing person whose lower legs the masks lost)."""
-        races, p = self.races, self.p
-        a = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
-        ring = np.vstack([np.zeros((1, 2)), np.column_stack([np.cos(a), np.sin(a)]) * p.seat_ring_m])
+        races, p, ring = self.races, self.p, self.seat_ring
         ok = self._column_support(centres[:, None] + ring[None], which)  # (P * Q, K)
         K, Q, step = ok.shape[1], len(ring), p.probe_step_m
         chest = np.repeat(np.clip(np.rint(p.centre_levels[0] * np.asarray([races.info[r].top for r in which], float) / step).astype(int), 0, K - 1), Q)
@@ -574,8 +574,7 @@ class BodyModel:
         lap = np.zeros(len(which), bool)
         maybe = np.flatnonzero((seat >= p.seat_min_m) & (seat <= p.seat_max_m))
         if len(maybe):
-            g = np.arange(-p.centre_half_m, p.centre_half_m + 1e-9, step)
-            grid = np.column_stack([a.ravel() for a in np.meshgrid(g, g)])
+            grid = self.centre_grid
             levels = np.concatenate([seat[maybe, None] + np.asarray(p.seat_lap_m)[None],
                                      p.centre_levels[0] * np.asarray([races.info[which[k]].top for k in maybe], float)[:, None]], axis=1)
             L = levels.shape[1]
