@@ -137,8 +137,11 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
     # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
-    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks)
-    known = r.stature is not None and (not r.sank or r.travelled or walking)
+    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks); nor is
+    # one of fewer than stature_min_samples frames where a seat is found under them (a sit-down whose sinking no
+    # sample saw: 1.45 m for him from 4): the seat places them
+    seated = r.seat is not None and r.sitting > 0
+    known = r.stature is not None and (walking or ((not r.sank or r.travelled) and not (seated and r.stature_samples < p.stature_min_samples)))
     depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
     z = max(r.top - depth, p.torso_fraction * r.top)
     if not known and not walking and r.seat is not None and r.sitting > 0:

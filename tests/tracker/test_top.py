@@ -81,9 +81,10 @@ def test_a_sit_down_does_not_teach_a_stature():
     d = _luis(run, 5.0, 20.0)
     assert len(d) > 150
     assert np.median(np.abs(d[:, 1])) < 0.15, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
-    # not only most of the time: the stature a sit-down taught (1.45 m from 4 samples with the masks of
-    # 9bb6f3a, none taken while the top sank fast) must not hold him high for long either
-    assert np.percentile(np.abs(d[:, 1]), 95) < 0.19, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
+    # not only most of the time: the stature a sit-down taught (1.45 m from 4 samples, none taken while the
+    # top sank fast) must not hold him high for long either: a stature of a few frames gives way to the seat
+    # found under him (p95 15.9 cm on 57a42c8, 7.9 with it; issue 24's bound for still people is 10)
+    assert np.percentile(np.abs(d[:, 1]), 95) < 0.10, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
 
 
 def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_walk():
@@ -91,10 +92,12 @@ def test_a_still_persons_torso_depth_comes_from_a_stature_only_when_it_was_a_wal
     from services.tracker.body import published_z
     from services.tracker.races import RaceInfo
     p = BodyParams()
+    n = p.stature_min_samples
     z = lambda walking=False, **kw: published_z(p, RaceInfo(0, 0.0, top=1.43, stature=1.2, **kw), 0.9, walking)
-    assert z(sank=True) == pytest.approx(1.43 - p.head_to_torso_m)  # a sit-down's stature: the default depth
+    assert z(sank=True, stature_samples=n) == pytest.approx(1.43 - p.head_to_torso_m)  # a sit-down's stature: the default depth
     for kw in ({}, {"travelled": True, "sank": True}):
-        assert z(**kw) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
+        for samples in (n, 4):  # a short walk's stature is theirs (side-by-side: two walk a few steps and stand)
+            assert z(stature_samples=samples, **kw) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
     assert z(walking=True, sank=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.2)
 
 
@@ -110,8 +113,12 @@ def test_a_seated_persons_torso_is_placed_from_the_seat_when_their_stature_is_no
     assert z(seat=0.45, sitting=0.5) == pytest.approx(0.5 * (default + seated))  # taken to sit half way: half way
     assert z(seat=0.45) == z() == pytest.approx(default)  # not (yet) taken to sit
     assert z(seat=0.45, sitting=1.0, walking=True) == pytest.approx(default)
-    assert z(seat=0.45, sitting=1.0, stature=1.75) == pytest.approx(1.43 - p.torso_depth_fraction * 1.75)  # a walk's stature
-    assert z(seat=0.45, sitting=1.0, stature=1.2, sank=True) == pytest.approx(seated)  # a sit-down's is not one
+    n = p.stature_min_samples
+    assert z(seat=0.45, sitting=1.0, stature=1.75, stature_samples=n) == pytest.approx(1.43 - p.torso_depth_fraction * 1.75)  # a walk's stature
+    assert z(seat=0.45, sitting=1.0, stature=1.2, stature_samples=n, sank=True) == pytest.approx(seated)  # a sit-down's is not one
+    # nor one of a few frames where they are found seated (a sit-down whose sinking no sample saw: luis, 1.75 m, 1.45 m from 4)
+    assert z(seat=0.45, sitting=1.0, stature=1.45, stature_samples=4) == pytest.approx(seated)
+    assert z(seat=0.45, sitting=1.0, stature=1.45, stature_samples=n, travelled=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.45)
     assert z(top=1.05, seat=0.6, sitting=1.0) == z(top=1.05)  # never higher than the default depth puts it
     # getting up: the top rose over theirs while seated, half hold_rise_m (half way back), all of it (the default)
     assert z(seat=0.45, sitting=1.0, seat_top=1.43 - p.hold_rise_m / 2) == pytest.approx(0.5 * (default + seated))
