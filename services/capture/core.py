@@ -58,6 +58,7 @@ class CaptureCore:
         self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are
         self.learning_since: float | None = None  # since when (the background model's time) its background is being learnt, None: learnt ...
         self._learnt_at: float | None = None  # ... and since when it has been learnt again (learn_steady_s)
+        self._learning_t: float | None = None  # the background model's time of the last frame it learnt from
 
     # ----------------------------------------------------------------- input
     def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -108,6 +109,9 @@ class CaptureCore:
         return 0.0 if self.learning_since is None else max(0.0, t - self.learning_since)
 
     def _learning(self, motion: Motion, t: float) -> None:
+        if self.learning_since is not None and self._learning_t is not None and t - self._learning_t > self.params.learn_steady_s:
+            self.learning_since = t  # no frames for a while (the camera was away, its watchdog said so): no time spent learning
+        self._learning_t = t
         if motion.settling or motion.lighting_change:
             self._learnt_at = None
             self.learning_since = t if self.learning_since is None else self.learning_since

@@ -175,3 +175,24 @@ def test_a_light_that_changes_every_few_seconds_leaves_the_background_learning(e
         core.update(img, t)
         longest = max(longest, core.learning_for(t))
     assert (longest > core.params.learn_max_s) == unlearnt, longest
+
+
+def test_time_without_frames_is_not_time_spent_learning():
+    """A camera that drops out while its background is being learnt (a light flickering, then the stream
+    lost for a minute: its watchdog reports it stalled) and comes back has not been learning all that time:
+    its learning clock starts again, and it is not reported as a room it cannot learn."""
+    from capture.scenes import Room
+
+    room, core = Room(), CaptureCore(CaptureParams(bootstrap_s=2.0), "cam1")
+    fps = 15.0
+    for i in range(int(20 * fps)):  # the light jumps every second: learning all along
+        t = i / fps
+        img, _ = room.render([], gain=1.0 if int(t) % 2 == 0 else 0.5)
+        core.update(img, t)
+    assert core.learning_for(t) > 15.0
+    back = t + 60.0
+    img, _ = room.render([], gain=1.0)
+    core.update(img, back)
+    assert core.learning_for(back) < 1.0
+    assert core.learning_for(back) < core.params.learn_max_s
+

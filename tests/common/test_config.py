@@ -81,6 +81,9 @@ def test_config_check_runs_as_a_command():
         (lambda d: d["contacts"][0].update(phone="600111222"), "contacts[0].phone: expected an E.164 number"),
         (lambda d: d["rooms"][0]["zones"][1].update(active=["23:00"]), "rooms[0].zones[1].active"),
         (lambda d: d.pop("rooms"), "rooms: required key is missing"),
+        # a camera that would go offline at every lighting change: one re-learning counted as a room it cannot learn
+        (lambda d: d["rooms"][0]["cameras"][0].update(capture={"learn_max_s": 8}),
+         "rooms[0].cameras[0].capture: learn_max_s (8 s) must be at least bootstrap_s + learn_steady_s (2 + 10 s)"),
     ],
 )
 def test_each_mistake_names_its_path(mutate, expected):

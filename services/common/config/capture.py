@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from .base import Model
 
@@ -67,3 +67,12 @@ class CaptureParams(Model):
         3.0, ge=0.0, description="... and this many times more than its pixels in the frame do, and than the room around it in the frame does (both in the colours of any such race), with less than half of it inside the person box of any such race, is a ghost of that person (what the background holds of them where they are no longer) and is absorbed at once, under any race. Someone standing there shows their colours in the frame and stays. 0: off."
     )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")
+
+    @model_validator(mode="after")
+    def _learning_bounds(self) -> "CaptureParams":
+        # one re-learning (bootstrap_s, then learn_steady_s of a learnt background) must not count as a room that
+        # cannot be learnt: every lighting change would take the camera offline
+        if self.learn_max_s < self.bootstrap_s + self.learn_steady_s:
+            raise ValueError(f"learn_max_s ({self.learn_max_s:g} s) must be at least bootstrap_s + learn_steady_s "
+                             f"({self.bootstrap_s:g} + {self.learn_steady_s:g} s): every lighting change would take the camera offline")
+        return self
