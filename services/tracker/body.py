@@ -137,15 +137,15 @@ def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False
     if r.stooped:  # the top is the back, over the torso
         return r.top - p.stoop_torso_depth_m
     # a stature learned as someone sat down (the race moved as fast as a walk while the top sank: 1.1-1.4 m for a
-    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks); nor is
-    # one of fewer than stature_min_samples frames where a seat is found under them (a sit-down whose sinking no
-    # sample saw: 1.45 m for him from 4): the seat places them
-    seated = r.seat is not None and r.sitting > 0
-    known = r.stature is not None and (walking or ((not r.sank or r.travelled) and not (seated and r.stature_samples < p.stature_min_samples)))
+    # 1.75 m man) is not theirs: once still, the default's depth unless the race travelled (or while it walks)
+    known = r.stature is not None and (not r.sank or r.travelled or walking)
     depth = p.torso_depth_fraction * r.stature if known else p.head_to_torso_m
     z = max(r.top - depth, p.torso_fraction * r.top)
-    if not known and not walking and r.seat is not None and r.sitting > 0:
-        # seated: from the seat up (never higher than the default depth puts it), as far as they are taken to
+    # nor does one of fewer than stature_min_samples frames outweigh a seat found under them (a sit-down whose
+    # sinking no sample saw: 1.45 m for him from 4): the seat rule places them from it, as far as they are taken to sit
+    short = known and r.stature_samples < p.stature_min_samples
+    if (short or not known) and not walking and r.seat is not None and r.sitting > 0:
+        # seated: from the seat up (never higher than the depth above puts it), as far as they are taken to
         # sit, and not once the top rose hold_rise_m over theirs while seated (getting up: the seated point
         # stays low as the top rises)
         share = r.sitting * float(np.clip(1.0 - (r.top - r.seat_top) / max(p.hold_rise_m, 1e-6), 0.0, 1.0))

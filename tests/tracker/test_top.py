@@ -83,7 +83,7 @@ def test_a_sit_down_does_not_teach_a_stature():
     assert np.median(np.abs(d[:, 1])) < 0.15, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
     # not only most of the time: the stature a sit-down taught (1.45 m from 4 samples, none taken while the
     # top sank fast) must not hold him high for long either: a stature of a few frames gives way to the seat
-    # found under him (p95 15.9 cm on 57a42c8, 7.9 with it; issue 24's bound for still people is 10)
+    # found under him (p95 15.9 cm on 57a42c8, 5.2 with it; issue 24's bound for still people is 10)
     assert np.percentile(np.abs(d[:, 1]), 95) < 0.10, np.round(np.percentile(d[:, 1], [5, 50, 95]), 3)
 
 
@@ -116,8 +116,14 @@ def test_a_seated_persons_torso_is_placed_from_the_seat_when_their_stature_is_no
     n = p.stature_min_samples
     assert z(seat=0.45, sitting=1.0, stature=1.75, stature_samples=n) == pytest.approx(1.43 - p.torso_depth_fraction * 1.75)  # a walk's stature
     assert z(seat=0.45, sitting=1.0, stature=1.2, stature_samples=n, sank=True) == pytest.approx(seated)  # a sit-down's is not one
-    # nor one of a few frames where they are found seated (a sit-down whose sinking no sample saw: luis, 1.75 m, 1.45 m from 4)
+    # nor one of a few frames where they are found seated (a sit-down whose sinking no sample saw: luis, 1.75 m, 1.45 m
+    # from 4): the seat rule places them from where that stature does, as far as they are taken to sit (someone who
+    # got up and stands there, taken to sit less each frame, goes back to it)
+    short = 1.43 - p.torso_depth_fraction * 1.45
+    assert seated < short
     assert z(seat=0.45, sitting=1.0, stature=1.45, stature_samples=4) == pytest.approx(seated)
+    assert z(seat=0.45, sitting=0.5, stature=1.45, stature_samples=4) == pytest.approx(0.5 * (short + seated))
+    assert z(seat=0.45, sitting=1e-4, stature=1.45, stature_samples=4) == pytest.approx(short, abs=1e-3)
     assert z(seat=0.45, sitting=1.0, stature=1.45, stature_samples=n, travelled=True) == pytest.approx(1.43 - p.torso_depth_fraction * 1.45)
     assert z(top=1.05, seat=0.6, sitting=1.0) == z(top=1.05)  # never higher than the default depth puts it
     # getting up: the top rose over theirs while seated, half hold_rise_m (half way back), all of it (the default)

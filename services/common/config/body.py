@@ -47,7 +47,7 @@ class BodyParams(Model):
     upright_min_top_m: float = Field(1.0, gt=0.0, description="A top over this is someone upright or sitting up (the stoop probe's and the stature's minimum).")
     standing_fraction: float = Field(0.85, gt=0.0, le=1.0, description="A race whose top is this fraction of the stature is standing (where they stand is where their feet will be if they fall).")
     default_stature_m: float = Field(1.6, gt=0.5, description="An adult's stature, until the person's own is known.")
-    stature_min_samples: int = Field(30, ge=1, description="The lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps).")
+    stature_min_samples: int = Field(30, ge=1, description="The lying probe trusts a stature learned over this many frames of walking (2 s at 15 fps); a shorter one does not outweigh a seat found under a still person (the seat rule places them).")
     walked_frames: int = Field(8, ge=1, description="A race that walked upright this many frames is a person (capture heals no outline ghost under it) ...")
     travelled_m: float = Field(0.5, ge=0.0, description="... and one that also got this far from where it started walking went somewhere: a person for the ghosts of whom capture looks (colour ghosts) and whom no ghost healed under it ends (a race converging on a ghost moves fast at birth, but not far).")
     walk_top_speed: float = Field(0.25, gt=0.0, description="m/s: a walk's (smoothed) top moves at 0.1-0.2 m/s. While it rises faster the person is getting up (from a chair or the floor) and no stature sample is taken; a sample taken while it sinks faster is a sit-down's: such a stature does not set a still person's torso depth until the race has travelled.")
