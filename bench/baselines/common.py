@@ -56,7 +56,7 @@ class Scene:
         self.room = self.site.rooms[0]
         if capture:
             for cam in self.room.cameras:
-                cam.capture = cam.capture.model_copy(update=capture)
+                cam.capture = type(cam.capture).model_validate({**cam.capture.model_dump(), **capture})  # checked, as a site file's
         self.cameras = {c.id: self.site.camera_model(self.room.id, c.id) for c in self.room.cameras}
         self.tracker = tracker
         self.pipeline = RoomPipeline(self.site, self.room.id, seed=seed, alarms=alarms)

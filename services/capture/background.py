@@ -66,10 +66,9 @@ import cv2
 import numpy as np
 
 from services.common.colour import Box, apply_boxes, to_hsv
-from services.common.config.capture import CaptureParams
+from services.common.config.capture import BOOTSTRAP_SAMPLES, CaptureParams
 
 _KERNEL = np.ones((3, 3), np.uint8)
-BOOTSTRAP_SAMPLES = 9
 LIBRARY_SIZE = 4  # backgrounds kept from before lighting changes
 ARRIVAL_EDGE_RATIO = 1.0  # someone came and stood still there (or stands there) when its outline is this much more an edge of the frame than of it
 GHOST_MIN_OUTLINE_PX = 12  # a still blob's outline must be this long to be judged a ghost by it

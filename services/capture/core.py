@@ -109,8 +109,12 @@ class CaptureCore:
         return 0.0 if self.learning_since is None else max(0.0, t - self.learning_since)
 
     def _learning(self, motion: Motion, t: float) -> None:
-        if self.learning_since is not None and self._learning_t is not None and t - self._learning_t > self.params.learn_steady_s:
-            self.learning_since = t  # no frames for a while (the camera was away, its watchdog said so): no time spent learning
+        gap = 0.0 if self._learning_t is None else t - self._learning_t - 1.0 / self.fps
+        if gap > self.params.stall_timeout_s:  # no frames for a while (the camera was away, its watchdog said so): the gap
+            # is neither time spent learning nor time learnt; what came before it still counts (a source that
+            # delivers bursts between outages, its light never staying, is still a room it cannot learn)
+            self.learning_since = None if self.learning_since is None else self.learning_since + gap
+            self._learnt_at = None if self._learnt_at is None else self._learnt_at + gap
         self._learning_t = t
         if motion.settling or motion.lighting_change:
             self._learnt_at = None

@@ -177,22 +177,29 @@ def test_a_light_that_changes_every_few_seconds_leaves_the_background_learning(e
     assert (longest > core.params.learn_max_s) == unlearnt, longest
 
 
-def test_time_without_frames_is_not_time_spent_learning():
+def test_time_without_frames_is_neither_learning_nor_learnt():
     """A camera that drops out while its background is being learnt (a light flickering, then the stream
-    lost for a minute: its watchdog reports it stalled) and comes back has not been learning all that time:
-    its learning clock starts again, and it is not reported as a room it cannot learn."""
+    lost for a minute: its watchdog reports it stalled) has not been learning all that time: back, it has
+    learnt for as long as it had before; and a source that delivers its flickering room in bursts between
+    outages longer than learn_steady_s is still a room it cannot learn."""
     from capture.scenes import Room
 
-    room, core = Room(), CaptureCore(CaptureParams(bootstrap_s=2.0), "cam1")
     fps = 15.0
-    for i in range(int(20 * fps)):  # the light jumps every second: learning all along
-        t = i / fps
-        img, _ = room.render([], gain=1.0 if int(t) % 2 == 0 else 0.5)
-        core.update(img, t)
-    assert core.learning_for(t) > 15.0
-    back = t + 60.0
-    img, _ = room.render([], gain=1.0)
-    core.update(img, back)
-    assert core.learning_for(back) < 1.0
-    assert core.learning_for(back) < core.params.learn_max_s
 
+    def run(bursts):
+        room, core = Room(), CaptureCore(CaptureParams(bootstrap_s=2.0), "cam1")
+        longest, t0 = 0.0, 0.0
+        for length, gap in bursts:
+            for i in range(int(length * fps)):  # the light jumps every second: learning all along
+                t = t0 + i / fps
+                img, _ = room.render([], gain=1.0 if int(t) % 2 == 0 else 0.5)
+                core.update(img, t)
+                longest = max(longest, core.learning_for(t))
+            t0 = t + gap
+        return core, longest
+
+    for away in (60.0, 7.0):  # a minute away; 7 s (over stall_timeout_s: the watchdog said it stalled)
+        core, longest = run([(20.0, away), (1.0, 0.0)])
+        assert 20.0 < longest < 22.0, (away, longest)  # 20 s of learning, then away, then 1 s: 21 s, not 81 or 28
+    core, longest = run([(25.0, 11.0)] * 4)
+    assert longest > core.params.learn_max_s, longest

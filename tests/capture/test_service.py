@@ -221,8 +221,8 @@ def test_a_camera_whose_light_never_stays_is_offline_until_a_background_is_learn
         img = walking(i)
         return (img * 0.35).astype(np.uint8) if flicker["on"] and (i // 3) % 2 else img
 
-    _offline_while(router, make_site, frame, {**FAST, "learn_max_s": 1.5, "learn_steady_s": 1.0}, 2.5,
-                   lambda on: flicker.update(on=on), "cannot learn the room: its background has been re-learnt for over 1.5 s")
+    _offline_while(router, make_site, frame, {**FAST, "learn_max_s": 3.5, "learn_steady_s": 1.0}, 2.5,
+                   lambda on: flicker.update(on=on), "cannot learn the room: its background has been re-learnt for over 3.5 s")
 
 
 def test_nobody_subscribing_means_background_only_and_nothing_published(router, make_site):

@@ -83,7 +83,10 @@ def test_config_check_runs_as_a_command():
         (lambda d: d.pop("rooms"), "rooms: required key is missing"),
         # a camera that would go offline at every lighting change: one re-learning counted as a room it cannot learn
         (lambda d: d["rooms"][0]["cameras"][0].update(capture={"learn_max_s": 8}),
-         "rooms[0].cameras[0].capture: learn_max_s (8 s) must be at least bootstrap_s + learn_steady_s (2 + 10 s)"),
+         "rooms[0].cameras[0]: capture.learn_max_s (8 s) must be at least one re-learning of the background at 15 fps, "
+         "bootstrap_s + learn_steady_s + 9 frames (2 + 10 + 0.6 = 12.6 s)"),
+        # ... which takes longer at a low frame rate (each of the bootstrap's samples waits for a frame)
+        (lambda d: d["rooms"][0]["cameras"][0].update(fps=1.5, capture={"learn_max_s": 15}), "at 1.5 fps, bootstrap_s + learn_steady_s + 9 frames (2 + 10 + 6 = 18 s)"),
     ],
 )
 def test_each_mistake_names_its_path(mutate, expected):

@@ -33,7 +33,7 @@ def run_scenario(name: str, duration_s: float | None = None, seed: int = 0, alar
     site = site_for_simulation(sim, tracker=tracker, rules=rules, room=room, cameras_override=cameras_override)
     if capture:
         for cam in site.rooms[0].cameras:
-            cam.capture = cam.capture.model_copy(update=capture)
+            cam.capture = type(cam.capture).model_validate({**cam.capture.model_dump(), **capture})  # checked, as a site file's
     pipe = RoomPipeline(site, site.rooms[0].id, seed=seed, alarms=alarms)
     run = SimRun(sim, evaluator=Evaluator(warmup_s=warmup_s), pipeline=pipe)
     n = sim.frame_count() if duration_s is None else min(sim.frame_count(), int(round(duration_s * sim.fps)))

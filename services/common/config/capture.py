@@ -3,9 +3,12 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from .base import Model
+
+
+BOOTSTRAP_SAMPLES = 9  # a background is learnt as the median of this many frames over bootstrap_s
 
 
 class CaptureParams(Model):
@@ -25,7 +28,7 @@ class CaptureParams(Model):
     reconnect_backoff_s: tuple[float, float] = Field((0.5, 30.0), description="Reconnect backoff: first and largest delay in seconds.")
     frozen_s: float = Field(60.0, gt=0.0, description="Every frame for this long the same image to the last pixel: the camera, its encoder or its driver hung (a live sensor's noise makes frames differ; a compressed stream repeats a still scene for at most a group of pictures, a few seconds); the camera is reported offline until a frame differs.")
     blind_s: float = Field(60.0, gt=0.0, description="Every frame for this long shows no image of a room (the lens covered, the camera turned to a blank surface, a room too dark to see in): the camera is reported offline (and its masks stop) until a frame shows one. A frame shows none where its 1/16-scale grey image varies (standard deviation) by less than blind_contrast of its mean, or than blind_min_grey.")
-    learn_max_s: float = Field(30.0, gt=0.0, description="A camera whose background has been being learnt for this long (it is re-learnt after every lighting change, and its masks are empty meanwhile: a light that changes all the time, a flickering tube, a television in a dark room) sees nothing: it is reported offline (and its masks stop) until a background is learnt; its frames go on being learnt from.")
+    learn_max_s: float = Field(30.0, gt=0.0, description="A camera whose background has been being learnt for this long (it is re-learnt after every lighting change, and its masks are empty meanwhile: a light that changes all the time, a flickering tube, a television in a dark room) sees nothing: it is reported offline (and its masks stop) until a background is learnt; its frames go on being learnt from. At least one re-learning: bootstrap_s + learn_steady_s + 9 frames (each of the bootstrap's 9 samples waits for a frame).")
     learn_steady_s: float = Field(10.0, gt=0.0, description="... and a background counts as learnt, for learn_max_s, once it has stayed learnt this long: a light that changes every few seconds lets it be learnt between changes, its masks mostly empty.")
     blind_contrast: float = Field(0.04, ge=0.0, le=1.0, description="See blind_s: a room's image at 1/16 scale varies by 15-25 % of its mean grey, in daylight or dimmed to 8 % alike; a covered lens by 1-3 %.")
     blind_min_grey: float = Field(1.0, ge=0.0, description="See blind_s: a frame whose 1/16-scale grey image varies by less than this many grey levels shows nothing, whatever its mean (a black lens cap).")
@@ -68,11 +71,7 @@ class CaptureParams(Model):
     )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")
 
-    @model_validator(mode="after")
-    def _learning_bounds(self) -> "CaptureParams":
-        # one re-learning (bootstrap_s, then learn_steady_s of a learnt background) must not count as a room that
-        # cannot be learnt: every lighting change would take the camera offline
-        if self.learn_max_s < self.bootstrap_s + self.learn_steady_s:
-            raise ValueError(f"learn_max_s ({self.learn_max_s:g} s) must be at least bootstrap_s + learn_steady_s "
-                             f"({self.bootstrap_s:g} + {self.learn_steady_s:g} s): every lighting change would take the camera offline")
-        return self
+    def min_learn_max_s(self, fps: float) -> float:
+        """The longest one re-learning of the background lasts at ``fps``: the bootstrap's samples each wait
+        for a frame, and a learnt spell of learn_steady_s ends on one."""
+        return self.bootstrap_s + self.learn_steady_s + BOOTSTRAP_SAMPLES / fps

@@ -9,7 +9,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..camera import Camera
 from .base import Model
-from .capture import CaptureParams
+from .capture import BOOTSTRAP_SAMPLES, CaptureParams
 from .mqtt import MqttConfig
 from .notify import Contact, Escalation, NotifyConfig
 from .reliability import Reliability
@@ -85,6 +85,17 @@ class CameraConfig(Model):
         if v[0] < 16 or v[1] < 16 or v[0] > 4096 or v[1] > 4096:
             raise ValueError("expected (width, height) between 16 and 4096 pixels")
         return v
+
+    @model_validator(mode="after")
+    def _learning_bounds(self) -> "CameraConfig":
+        # one re-learning must not count as a room that cannot be learnt: every lighting change would take it offline
+        least = self.capture.min_learn_max_s(self.fps)
+        if self.capture.learn_max_s < least:
+            c = self.capture
+            raise ValueError(f"capture.learn_max_s ({c.learn_max_s:g} s) must be at least one re-learning of the background at "
+                             f"{self.fps:g} fps, bootstrap_s + learn_steady_s + {BOOTSTRAP_SAMPLES} frames ({c.bootstrap_s:g} + {c.learn_steady_s:g} + "
+                             f"{BOOTSTRAP_SAMPLES / self.fps:.2g} = {least:.3g} s): every lighting change would take the camera offline")
+        return self
 
 
 class Bounds(Model):
