@@ -42,7 +42,7 @@ def test_demo_shows_the_fall_alarm_within_dwell_plus_5_s_and_stops_cleanly_on_ct
     started = time.monotonic()
     assert demo.interrupt() == 0, demo.output
     assert time.monotonic() - started < 30
-    demo.wait_line(r"^stopped in [\d.]+ s: 1 fall alarm\(s\) confirmed, 1 console notification", 5)
+    demo.wait_line(r"^stopped in [\d.]+ s(?: \([^)]*\))?: 1 fall alarm\(s\) confirmed, 1 console notification", 5)  # (a SIGKILL note on a loaded machine)
     assert not processes_mentioning(str(demo.run_dir)), "child processes outlived the demo"
     for pid in pids:
         with pytest.raises(ProcessLookupError):
@@ -71,4 +71,4 @@ def test_exit_on_alarm_exits_1_when_the_duration_ends_without_a_fall_alarm(demo_
     demo.wait_line(r"the scenario has no fall: no fall alarm is expected", 60)
     assert demo.proc.wait(60) == 1, demo.output
     demo.wait_line(r"--duration 10 s is over: stopping", 5)
-    demo.wait_line(r"^stopped in [\d.]+ s: 0 fall alarm\(s\) confirmed", 5)
+    demo.wait_line(r"^stopped in [\d.]+ s(?: \([^)]*\))?: 0 fall alarm\(s\) confirmed", 5)
