@@ -31,6 +31,7 @@ from services.common.config.site import BusConfig, Site
 from services.common.messages import encode
 from services.common.schema import CAMERA_STATES, CameraState, ColourModel, ColourModels, MaskFrame, Masks
 from services.common.service import Service
+from services.common.throttle import LogThrottle
 
 from .core import CaptureCore, FrameError
 from .sources import open_source, redact
@@ -67,7 +68,7 @@ class CaptureService(Service):
         self.lighting_changes = 0
         self.process_s = 0.0
         self._state_lock = threading.Lock()
-        self._last_log = 0.0
+        self._corrupt_log = LogThrottle(10.0)  # corrupt frames: one line per 10 s (all counted)
         endpoint = site.services.capture  # last: the base class's metrics registry reads the fields above
         super().__init__(site, f"{room}.{camera}", host or endpoint.host,
                          port if port is not None else endpoint.port + site.instance_index(room, camera), bus_cfg)
@@ -146,9 +147,7 @@ class CaptureService(Service):
             mf = self.core.process(image, t, seq, self.current_models(), steady=steady)
         except FrameError as exc:
             self.corrupt_frames += 1
-            now = time.monotonic()
-            if now - self._last_log > 10.0:
-                self._last_log = now
+            if self._corrupt_log.due():
                 log.warning("camera %s: corrupt frame skipped: %s (so far: %d)", self.camera, exc, self.corrupt_frames)
             return
         finally:

@@ -35,6 +35,7 @@ from . import keys
 from .config.reliability import MessageLimits
 from .config.site import BusConfig
 from .messages import DecodeError, Message, decode, encode
+from .throttle import LogThrottle
 from .workers import Supervisor, Worker, beat
 
 log = logging.getLogger(__name__)
@@ -76,8 +77,8 @@ class _Subscription:
         self.queue: queue.Queue = queue.Queue(maxsize=maxsize)
         self.stats = SubscriptionStats()
         self.zsub = None
-        self._last_log = 0.0
-        self._last_error_log = 0.0
+        self._bad_log = LogThrottle(5.0)  # a flood of bad messages or handler errors logs one line per 5 s
+        self._error_log = LogThrottle(5.0)
         self.worker: Worker | None = None
 
     def on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: enqueue only
@@ -113,9 +114,7 @@ class _Subscription:
             reason = str(exc)
             self.stats.rejected[reason.split(":")[0][:60]] += 1
             self.bus.rejected_total += 1
-            now = time.monotonic()
-            if now - self._last_log > 5.0:
-                self._last_log = now
+            if self._bad_log.due():
                 log.warning("dropped a bad message on %s: %s (rejected so far: %d)", key, reason, sum(self.stats.rejected.values()))
             return
         try:
@@ -123,9 +122,7 @@ class _Subscription:
             self.stats.handled += 1
         except Exception:  # a handler bug must not kill the subscription
             self.stats.handler_errors += 1
-            now = time.monotonic()
-            if now - self._last_error_log > 5.0 or self.stats.handler_errors <= 3:
-                self._last_error_log = now
+            if self._error_log.due() or self.stats.handler_errors <= 3:
                 log.exception("handler for %s failed on a %s message (handler errors so far: %d)", key, msg.KIND, self.stats.handler_errors)
 
     def stop(self) -> None:

@@ -14,13 +14,13 @@ from __future__ import annotations
 import logging
 import ssl
 import threading
-import time
 from pathlib import Path
 from typing import Callable
 
 import paho.mqtt.client as paho
 
 from services.common.config.mqtt import MqttConfig
+from services.common.throttle import LogThrottle
 
 log = logging.getLogger(__name__)
 RECONNECT_MAX_S = 4
@@ -39,7 +39,7 @@ class Broker:
         self.refused = 0
         self.subscriptions: list[str] = []
         self._stopping = False
-        self._last_log = (None, 0.0)
+        self._error_log = LogThrottle(60.0)  # each error text once a minute while it lasts
         c = paho.Client(paho.CallbackAPIVersion.VERSION2, client_id=client_id, protocol=paho.MQTTv311, clean_session=True)
         if cfg.username:
             c.username_pw_set(cfg.username, password)
@@ -138,10 +138,7 @@ class Broker:
                 log.exception("mqtt: handler for %s failed", msg.topic)
 
     def _log(self, text: str) -> None:
-        last, at = self._last_log
-        now = time.monotonic()
-        if text != last or now - at > 60.0:
-            self._last_log = (text, now)
+        if self._error_log.due(text):
             log.error("%s", text)
 
     def readiness(self) -> str | None:

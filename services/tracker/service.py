@@ -22,6 +22,7 @@ from ..common.config import Site
 from ..common.messages import DecodeError, Message
 from ..common.schema import CameraState, ColourModels, MaskFrame, Masks, Tracks
 from ..common.service import Service
+from ..common.throttle import LogThrottle
 from .core import TrackerCore
 
 log = logging.getLogger(__name__)
@@ -67,7 +68,7 @@ class TrackerService(Service):
         self.born_total = 0
         self.bad_masks = 0
         self.bad_states = 0  # camera states not believed (unknown camera, or not on its own key)
-        self._warned: dict[str, float] = {}  # what was warned of, when (monotonic): a flood of bad messages logs one line per WARN_EVERY_S
+        self._warned = LogThrottle(WARN_EVERY_S)  # a flood of bad messages logs one line per WARN_EVERY_S for each kind
 
     # ------------------------------------------------------------------ bus
     def on_bus_open(self) -> None:
@@ -106,9 +107,7 @@ class TrackerService(Service):
 
     def _warn(self, what: str, fmt: str, *args) -> None:
         """A warning, once per ``WARN_EVERY_S`` for each ``what`` (the messages are counted all the same)."""
-        now = time.monotonic()
-        if now - self._warned.get(what, -WARN_EVERY_S) >= WARN_EVERY_S:
-            self._warned[what] = now
+        if self._warned.due(what):
             log.warning(fmt, *args)
 
     def _on_state(self, key: str, msg: Message) -> None:
