@@ -101,7 +101,8 @@ class MotionDetector(ABC):
         """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
         out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
         kept out of start-up ghost healing; settled: (H, W) bool where tracked people who have
-        walked are (no ghost there, whatever its outline: their races are people); colours: per
+        walked are, and nothing says their race is on a ghost (no outline ghost or ghost rest there,
+        whatever its outline: their races are people); colours: per
         race that walked somewhere (``ColourModel.travelled``), its HSV boxes and (H, W) bool where it is (a still blob away from
         them that the background holds their colours in, and the frame does not, is their ghost).
 
@@ -111,6 +112,11 @@ class MotionDetector(ABC):
     @abstractmethod
     def reset(self) -> None:
         """Forget the background (the next frame starts a new one)."""
+
+    @property
+    def room_image(self) -> np.ndarray | None:
+        """What the model holds of the room, uint8 like the frames; None: a detector that holds no image."""
+        return None
 
 
 class PaperBackground(MotionDetector):
@@ -141,6 +147,10 @@ class PaperBackground(MotionDetector):
         self._gain_until = 0.0
         self._healed: list[tuple[int, int, int, int]] = []  # boxes of the ghost blobs healed in this frame
         self._ghost_at: np.ndarray | None = None  # (H, W) float64: when each pixel was last healed as a ghost (ghost_rest_s)
+
+    @property
+    def room_image(self) -> np.ndarray | None:
+        return self._background
 
     @property
     def background(self) -> np.ndarray | None:

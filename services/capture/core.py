@@ -25,7 +25,7 @@ from services.common.colour import apply_boxes, cell_histograms_of, check_boxes,
 from services.common.config.capture import CaptureParams
 from services.common.schema import HIST_LEN, ColourModel, MaskFrame
 
-from .background import Motion, MotionDetector, PaperBackground
+from .background import GHOST_MIN_OUTLINE_PX, Motion, MotionDetector, PaperBackground
 
 log = logging.getLogger(__name__)
 
@@ -141,14 +141,8 @@ class CaptureCore:
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling,
                         ghosts=list(motion.ghosts or []))
         self._protect = self._tracked = self._settled = self._went = None
-        if models and self.params.protect_tracked:
-            self._tracked = self._tracked_area(models, motion.mask.shape)
-            if self.params.ghost_edge_ratio > 0:  # only outline ghosts ask where the races that walked are
-                self._settled = self._tracked_area([m for m in models if not m.still], motion.mask.shape)
-        if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
-            went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
-            self._went = [(m.boxes, self._tracked_area([m], motion.mask.shape)) for m in went] or None
         if greyscale:
+            self._ghost_guards(models, motion.mask, out, greyscale)
             return out
         idx = np.flatnonzero(motion.mask)
         if idx.size:  # only the motion pixels are converted to HSV for the histograms
@@ -159,7 +153,86 @@ class CaptureCore:
             out.cell_hist = hist
         if models:
             self._apply_models(bgr, models, out)
+        self._ghost_guards(models, motion.mask, out, greyscale)
         return out
+
+    def _ghost_guards(self, models: list[ColourModel] | None, mask: np.ndarray, out: MaskFrame, greyscale: bool) -> None:
+        """Where the tracked people are, for the next frame's background: the races' boxes (kept out of
+        start-up ghost healing), those of the races that walked (``settled``: no outline ghost there) and the
+        colours of those that went somewhere (colour ghosts), each with where it is.
+
+        A race that walked keeps outline ghosts (and ghost rests) out of its box while nothing says it is on
+        a ghost (``_seen``), and out of the blobs in its box that show its colours when something does
+        (``_showing``): the race of someone standing still shows their colours there; one left on the ghost
+        of someone who went shows the room, and the background holds more of its colours than the frame
+        (a race born beside a person walking off that slid back onto their ghost, and counted the slide
+        as a walk).  Colour ghosts keep their own rule (a blob at least half inside the box of a race that
+        went somewhere is not judged): a still part of someone before something of their colours (legs
+        before a sofa of their shirt's) shows little of them there too."""
+        if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
+            went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
+            self._went = [(m.boxes, self._tracked_area([m], mask.shape)) for m in went] or None
+        if not models or not self.params.protect_tracked:
+            return
+        self._tracked = self._tracked_area(models, mask.shape)
+        if self.params.ghost_edge_ratio > 0:  # only outline ghosts ask where the races that walked are
+            walked = [m for m in models if not m.still]
+            unseen = [m for m in walked if not greyscale and not self._seen(m, mask, out)]
+            ids = {m.race for m in unseen}
+            self._settled = self._tracked_area([m for m in walked if m.race not in ids], mask.shape)
+            if unseen:  # what in their boxes shows their colours may be them still (a fallen person beside a ghost)
+                kept = self._showing(unseen, mask, out)
+                if kept is not None:
+                    self._settled = kept if self._settled is None else self._settled | kept
+
+    def _showing(self, models: list[ColourModel], mask: np.ndarray, out: MaskFrame) -> np.ndarray | None:
+        """Inside each race's box, the motion blobs on which its colours show (``GHOST_MIN_OUTLINE_PX`` pixels):
+        a race not seen in its box as a whole (``_seen``) still keeps these; None: no such blob."""
+        n, labels = cv2.connectedComponents(mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8), connectivity=8)
+        if n <= 1:
+            return None
+        kept = np.zeros(mask.shape, bool)
+        h, w = mask.shape
+        for model in models:
+            box = model.person[self.camera]  # _seen gave no benefit of the doubt: it has a box and a colour mask
+            x0, y0, x1, y1 = max(0, int(box[0])), max(0, int(box[1])), min(w, int(box[2])), min(h, int(box[3]))
+            inside = labels[y0:y1, x0:x1]
+            shows = np.bincount(inside[out.colour[model.race][y0:y1, x0:x1]], minlength=n) >= GHOST_MIN_OUTLINE_PX
+            shows[0] = False
+            kept[y0:y1, x0:x1] |= shows[inside]
+        return kept if kept.any() else None
+
+    def _seen(self, model: ColourModel, mask: np.ndarray, out: MaskFrame) -> bool:
+        """Nothing says the race is on a ghost: its colours are on at least ``seen_share`` of the motion in
+        its box in this frame, or of the rest of its box (the room's colours: no sign either way), or the
+        background holds fewer than twice as many of them on that motion, or fewer than
+        ``GHOST_MIN_OUTLINE_PX`` pixels' worth.  False: a race on the ghost of someone of its colours (the
+        background holds them, the frame the room).  Counted where the colour mask is made (the widened ROI
+        in ``colour_scope`` "roi"); a race with no colour mask here, no box, or no motion in its box is
+        given the benefit of the doubt."""
+        colour = out.colour.get(model.race)
+        box = model.person.get(self.camera)
+        room = self.motion.room_image
+        if self.params.seen_share <= 0 or colour is None or box is None or room is None or room.ndim != 3:
+            return True
+        h, w = mask.shape
+        x0, y0, x1, y1 = max(0, int(box[0])), max(0, int(box[1])), min(w, int(box[2])), min(h, int(box[3]))
+        roi = self.roi(model) if self.params.colour_scope == "roi" else None
+        if roi is not None:
+            x0, y0, x1, y1 = max(x0, roi[0]), max(y0, roi[1]), min(x1, roi[2]), min(y1, roi[3])
+        if x1 <= x0 or y1 <= y0:
+            return True
+        moving, matches = mask[y0:y1, x0:x1], colour[y0:y1, x0:x1]
+        n = int(np.count_nonzero(moving))
+        share = self.params.seen_share
+        shown = int(np.count_nonzero(moving & matches))
+        if n == 0 or shown >= share * n:
+            return True
+        still = moving.size - n
+        if still and np.count_nonzero(matches & ~moving) >= share * still:
+            return True
+        held = int(np.count_nonzero(moving & apply_boxes(to_hsv(room[y0:y1, x0:x1]), model.boxes)))
+        return held < max(GHOST_MIN_OUTLINE_PX, 2 * shown)
 
     # --------------------------------------------------------- colour models
     def roi(self, model: ColourModel) -> tuple[int, int, int, int] | None:

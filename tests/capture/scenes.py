@@ -20,6 +20,7 @@ class Person:
     height: float = 110.0
     shirt: tuple[int, int, int] = (200, 60, 40)  # BGR: blue
     trousers: tuple[int, int, int] = (40, 40, 60)
+    lying: tuple[int, int] | None = None  # (length, thickness) px: lying on the floor, head at x, the floor at y
 
 
 class Room:
@@ -47,6 +48,9 @@ class Room:
         labels = np.zeros((self.height, self.width), np.uint8)
         s = self.width / 320
         for k, p in enumerate(people, start=1):
+            if p.lying is not None:
+                labels[self._lying(img, p, s) > 0] = k
+                continue
             h = p.height * s
             cx, feet = int(p.x * s), int(p.y * s)
             body = np.zeros_like(labels)
@@ -62,6 +66,32 @@ class Room:
         self._n += 1
         img = img * gain + self._noise[self._n % len(self._noise)]
         return np.clip(img, 0, 255).astype(np.uint8), labels
+
+    @staticmethod
+    def _lying(img: np.ndarray, p: Person, s: float) -> np.ndarray:
+        """Draws ``p`` lying on the floor (head at x, legs to the right); -> their pixels (uint8 0/1)."""
+        body = np.zeros(img.shape[:2], np.uint8)
+        length, thick = int(p.lying[0] * s), int(p.lying[1] * s)
+        x0, feet = int(p.x * s), int(p.y * s)
+        head = (x0, feet - thick, x0 + int(0.18 * length), feet)
+        torso = (head[2], feet - thick, head[2] + int(0.37 * length), feet)
+        legs = (torso[2], feet - thick + 2, torso[2] + int(0.45 * length), feet)
+        for (a, b, c, d), colour in ((legs, p.trousers), (torso, p.shirt), (head, (120, 150, 200))):
+            cv2.rectangle(img, (a, b), (c, d), colour, -1)
+            cv2.rectangle(body, (a, b), (c, d), 1, -1)
+        return body
+
+
+def shirt_boxes(person: Person) -> list[tuple[int, int, int, int, int, int]]:
+    """A race's colour model of ``person``'s shirt: one HSV box around it."""
+    h, s, v = (int(c) for c in cv2.cvtColor(np.uint8([[person.shirt]]), cv2.COLOR_BGR2HSV)[0, 0])
+    return [(max(0, h - 8), min(179, h + 8), max(0, s - 50), min(255, s + 50), max(0, v - 50), min(255, v + 50))]
+
+
+def box_of(pixels: np.ndarray, margin: int = 4) -> tuple[int, int, int, int]:
+    """x0, y0, x1, y1 around the True pixels, ``margin`` wider each side (a race's person box)."""
+    ys, xs = pixels.nonzero()
+    return int(xs.min()) - margin, int(ys.min()) - margin, int(xs.max()) + 1 + margin, int(ys.max()) + 1 + margin
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:

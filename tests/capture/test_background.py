@@ -3,7 +3,7 @@ import cv2
 import numpy as np
 import pytest
 
-from capture.scenes import Person, Room, iou
+from capture.scenes import Person, Room, iou, shirt_boxes
 from services.capture.background import PaperBackground
 from services.common.config.capture import CaptureParams
 
@@ -320,12 +320,6 @@ def test_a_still_person_stays_seen_and_the_room_still_while_the_light_drifts(fol
         assert det.lighting_changes > 0 and min(cover) < 0.1, (det.lighting_changes, min(cover))
 
 
-def _shirt_boxes(person):
-    """A walked race's colour model of ``person``'s shirt: one HSV box around it."""
-    h, s, v = (int(c) for c in cv2.cvtColor(np.uint8([[person.shirt]]), cv2.COLOR_BGR2HSV)[0, 0])
-    return [(max(0, h - 8), min(179, h + 8), max(0, s - 50), min(255, s + 50), max(0, v - 50), min(255, v + 50))]
-
-
 @pytest.mark.parametrize("case", ["healed", "off", "she is there"])
 def test_the_ghost_of_someone_who_sat_through_start_up_heals_by_their_colours_under_a_race(case):
     """She sits still from the first frame through the bootstrap (the background holds her), then
@@ -349,7 +343,7 @@ def test_the_ghost_of_someone_who_sat_through_start_up_heals_by_their_colours_un
     for i in range(leave + int(4 * FPS)):
         img, labels = room.render([at(i)])
         where = box if case == "she is there" else cv2.dilate((labels > 0).view(np.uint8), np.ones((9, 9), np.uint8)).view(bool)
-        m = det.apply(img, i / FPS, protect=ghost_px, tracked=box, colours=[(_shirt_boxes(her), where)])
+        m = det.apply(img, i / FPS, protect=ghost_px, tracked=box, colours=[(shirt_boxes(her), where)])
         cover[i] = (m.mask & ghost_px & (labels == 0)).mean() / ghost_px.mean()
         reported += [(i, b) for b in m.ghosts or []]
     assert cover[leave + 8] > 0.3  # she went: her ghost shows

@@ -69,6 +69,9 @@ class CaptureParams(Model):
     colour_ghost_ratio: float = Field(
         3.0, ge=0.0, description="... and this many times more than its pixels in the frame do, and than the room around it in the frame does (both in the colours of any such race), with less than half of it inside the person box of any such race, is a ghost of that person (what the background holds of them where they are no longer) and is absorbed at once, under any race. Someone standing there shows their colours in the frame and stays. 0: off."
     )
+    seen_share: float = Field(
+        0.1, ge=0.0, le=1.0, description="Outline ghosts and ghost rests are kept out of the person box of a race that walked while nothing says it is on a ghost: its colours are on at least this share of the motion in that box in the frame, or of the rest of the box (the room's colours), or the background holds fewer than twice as many of them on that motion (or under 12 pixels). A race left on the ghost of someone of its colours who went shows the room there while the background holds them; it still keeps the motion blobs in its box that show 12 pixels of its colours (a fallen person lying against such a ghost). Counted where the colour mask is made (the widened ROI with colour_scope 'roi'). Greyscale cameras, races whose colours are not learned yet or not applied, races with no box in the camera, and boxes with no motion always keep their box. 0: every such race does."
+    )
     open_timeout_s: float = Field(10.0, gt=0.0, description="Network sources: give up opening after this long.")
 
     def min_learn_max_s(self, fps: float) -> float:

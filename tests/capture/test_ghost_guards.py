@@ -1,0 +1,142 @@
+"""Which races keep outline ghosts out of their box (CaptureCore: ``settled``).
+
+A race that walked does only while nothing says it is on a ghost (``seen_share``): a race left on
+the ghost of someone who went shows the room there, and the background holds their colours.
+"""
+import numpy as np
+import pytest
+
+from capture.scenes import Person, Room, box_of, shirt_boxes
+from services.capture.background import PaperBackground
+from services.capture.core import CaptureCore
+from services.common.config.capture import CaptureParams
+from services.common.schema import ColourModel
+
+FPS = 15.0
+
+
+def walked(race: int, person: Person, box: tuple[int, int, int, int]) -> ColourModel:
+    """A race that walked somewhere, of ``person``'s colours, whose person box is ``box``."""
+    return ColourModel(race, shirt_boxes(person), {"cam": box}, {"cam": box}, still=False, travelled=True)
+
+
+@pytest.mark.parametrize("seen_share", [0.1, 0.0])
+def test_a_race_left_on_the_ghost_of_someone_who_went_does_not_keep_it(seen_share):
+    """She stands still from the first frame through the bootstrap (the background holds her), then
+    walks off; her race follows her, and a second race of her colours that walked stays on her ghost
+    (born beside her as she went, it slid back onto it).  Its box shows none of her colours, and the
+    background there holds them: it keeps no outline ghost out, and the ghost heals within 2 s.  With
+    ``seen_share`` 0 every walked race's box does, and the ghost stays under it."""
+    room = Room()
+    her = Person(x=100, y=215)
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0, seen_share=seen_share), "cam", (320, 240), fps=FPS)
+    ghost_px = room.render([her])[1] > 0
+    ghost_box = box_of(ghost_px)
+    leave = int(4 * FPS)
+    cover = {}
+    for i in range(leave + int(4 * FPS)):
+        walker = Person(x=100 + 3 * max(0, i - leave), y=215)  # off to the right, still in view at the end
+        img, labels = room.render([walker])
+        models = [walked(1, her, box_of(labels > 0)), walked(2, her, ghost_box)] if i > leave + 3 else None
+        m = core.process(img, i / FPS, i, models)
+        cover[i] = (m.motion & ghost_px & (labels == 0)).mean() / ghost_px.mean()
+    assert cover[leave + 8] > 0.3  # she went: her ghost shows
+    late = max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS)))
+    assert (late < 0.02) if seen_share > 0 else (late > 0.3), late
+
+
+class Recording(PaperBackground):
+    """The paper's background, noting where capture said the people who walked are (``settled``)."""
+
+    settled = None
+
+    def apply(self, image, t, protect=None, tracked=None, settled=None, colours=None):
+        self.settled = settled
+        return super().apply(image, t, protect, tracked, settled, colours)
+
+
+@pytest.mark.parametrize("case", ["her colours", "someone else's", "a shirt of the sofa's colour", "the sofa's colours",
+                                  "not learned yet", "a greyscale camera", "an ROI over her legs only"])
+def test_a_race_on_someone_standing_still_keeps_its_box(case):
+    """She walks in after the bootstrap and stands still before the sofa; a race that walked is on her.
+    Whatever its colours, nothing says it is on a ghost, and it keeps outline ghosts out of its box: her
+    colours show on her; colours she does not wear are not in the background either; a shirt the colour
+    of the sofa is not in the motion mask, but the sofa around her shows it (the room's colours, no sign
+    of a ghost); a race whose colours are not learned yet, or on a greyscale camera, is given the benefit
+    of the doubt; and an ROI over part of her box (colour_scope "roi": the colour mask is made only
+    there) is judged only there."""
+    room = Room()
+    sofa = (70, 90, 120)  # scenes.Room's sofa
+    her = Person(x=100, y=215, shirt=sofa if case == "a shirt of the sofa's colour" else (200, 60, 40))
+    params = CaptureParams(bootstrap_s=2.0)
+    det = Recording(params)
+    core = CaptureCore(params, "cam", (320, 240), fps=FPS, colour=case != "a greyscale camera", detector=det)
+    her_px = room.render([her])[1] > 0
+    box = box_of(her_px)
+    model = {"her colours": walked(1, her, box), "a shirt of the sofa's colour": walked(1, her, box),
+             "someone else's": walked(1, Person(0, 0, shirt=(40, 200, 60)), box),
+             "the sofa's colours": walked(1, Person(0, 0, shirt=sofa), box),
+             "not learned yet": ColourModel(1, [], {}, {"cam": box}, still=False, travelled=True),
+             "a greyscale camera": walked(1, her, box),
+             "an ROI over her legs only": ColourModel(1, shirt_boxes(her), {"cam": (box[0], (box[1] + box[3]) // 2, box[2], box[3])},
+                                                      {"cam": box}, still=False, travelled=True)}[case]
+    arrive = int(3 * FPS)
+    for i in range(arrive + int(3 * FPS)):
+        people = [Person(x=100 - 6 * max(0, arrive - i), y=215, shirt=her.shirt)] if i >= arrive - 10 else []
+        img, _ = room.render(people)
+        m = core.process(img, i / FPS, i, [model] if i >= arrive else None)
+    assert (m.motion & her_px).mean() / her_px.mean() > 0.5  # she is seen, standing still
+    assert det.settled is not None and bool(det.settled[her_px].all())
+
+
+def test_colour_ghosts_heal_without_protect_tracked():
+    """With protect_tracked off (no race's pixels kept out of the updates), the colours of the people who
+    went still tell their ghosts: she sat through start-up and walked off, her race follows her, and the
+    ghost where she sat heals within 2 s by her colours (outline ghosts off, to tell them apart)."""
+    room = Room()
+    her = Person(x=100, y=215)
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0, protect_tracked=False, ghost_edge_ratio=0.0), "cam", (320, 240), fps=FPS)
+    ghost_px = room.render([her])[1] > 0
+    leave = int(4 * FPS)
+    cover = {}
+    for i in range(leave + int(4 * FPS)):
+        img, labels = room.render([Person(x=100 + 3 * max(0, i - leave), y=215)])
+        models = [walked(1, her, box_of(labels > 0))] if i > leave + 3 else None
+        m = core.process(img, i / FPS, i, models)
+        cover[i] = (m.motion & ghost_px & (labels == 0)).mean() / ghost_px.mean()
+    assert cover[leave + 8] > 0.3  # she went: her ghost shows
+    assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_someone_who_falls_beside_a_ghost_of_their_colours_stays_seen(seed):
+    """G stands through start-up (the background holds them) and walks off; P, in the same blue top,
+    has walked in and falls beside where G stood, just as G goes, and lies still touching G's ghost:
+    one still blob.  P's race box covers P and the ghost, and P's colours are on under a tenth of the
+    motion there: the box as a whole looks like a race on a ghost.  The blob that shows P's colours is
+    kept all the same, and P stays in the mask (the fall alarm needs them tracked)."""
+    room = Room(seed=seed)
+    g = Person(x=100, y=215)
+    trousers = (150, 160, 165)  # light grey
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)
+    ghost_px = room.render([g])[1] > 0
+    arrive, leave = int(4 * FPS), int(8 * FPS)
+    fall = leave  # as G goes
+    cover = {}
+    for i in range(fall + int(5 * FPS)):
+        people = [Person(x=100 - 6 * max(0, i - leave), y=215)] if i < leave + 25 else []  # G, off to the left
+        if i >= arrive:  # P: in from the right, stops beside G, falls and lies touching where G stood
+            people.append(Person(x=max(140, 330 - 6 * (i - arrive)), y=215, trousers=trousers) if i < fall
+                          else Person(x=113, y=215, trousers=trousers, lying=(56, 18)))
+        img, labels = room.render(people)
+        g_px = labels == 1 if i < leave + 25 else np.zeros_like(ghost_px)
+        p_px = labels == len(people)
+        models = []
+        if i >= leave and g_px.any():
+            models.append(walked(1, g, box_of(g_px)))
+        if i >= arrive + 5 and p_px.any():
+            models.append(walked(2, g, box_of(p_px | ghost_px)))  # G's colours: the same blue top
+        m = core.process(img, i / FPS, i, models or None)
+        if i >= fall:
+            cover[i] = (m.motion & p_px).sum() / p_px.sum()
+    assert min(cover[fall + int(s * FPS)] for s in (0.5, 1, 1.5, 2, 3, 4.9)) > 0.9, cover
