@@ -509,12 +509,14 @@ class PaperBackground(MotionDetector):
         floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
         (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match the model
         of a race that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels
-        and its ring of room match any such race's, and less than half of which lies in the person
-        box of any of them, is a ghost, under any race.  A person standing in front of it shows
+        and its ring of room match any such race's, less than half of which lies in the person box of
+        any of them, and on which none of them shows its colours inside its box (``GHOST_MIN_OUTLINE_PX``),
+        is a ghost, under any race.  A person standing in front of it shows
         their colours in the frame; a room of their colours shows them around it too; and where a
         person who went somewhere is, a still blob is them, whatever the background holds (bob's
         legs before a sofa of his shirt's green; someone lying on a dark rug the colour of a
-        visitor's trousers).
+        visitor's trousers); and one who shows their colours on it, inside their box, is on it (someone
+        who fell against the ghost of someone of their colours: one blob, mostly the ghost).
         """
         if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
             return np.zeros(mask.shape, bool)
@@ -530,13 +532,16 @@ class PaperBackground(MotionDetector):
         around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
         in_frame, held = np.zeros(mask.shape, bool), np.zeros(n)
         there = np.zeros(n)  # the largest share of each blob inside one of those people's boxes
+        theirs = np.zeros(n, bool)  # ... and the blobs on which one of them shows their colours, inside their box
         for boxes, where in colours:  # at most max_races models
-            in_frame |= apply_boxes(frame_hsv, boxes)
+            matches = apply_boxes(frame_hsv, boxes)
+            in_frame |= matches
             held = np.maximum(held, np.bincount(labels[apply_boxes(bg_hsv, boxes)], minlength=n) / area)
             if where is not None:
                 there = np.maximum(there, np.bincount(labels[where], minlength=n) / area)
+                theirs |= np.bincount(labels[matches & where], minlength=n) >= GHOST_MIN_OUTLINE_PX
         shown = np.maximum(np.bincount(labels[in_frame], minlength=n) / area, np.bincount(ring[in_frame], minlength=n) / around)
-        wins = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * shown) & (there < COLOUR_GHOST_MAX_INSIDE)
+        wins = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * shown) & (there < COLOUR_GHOST_MAX_INSIDE) & ~theirs
         wins &= area >= GHOST_MIN_OUTLINE_PX
         wins[0] = False
         return wins[labels]

@@ -108,13 +108,17 @@ def test_colour_ghosts_heal_without_protect_tracked():
     assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02
 
 
+@pytest.mark.parametrize("box", ["P and the ghost", "P only"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_someone_who_falls_beside_a_ghost_of_their_colours_stays_seen(seed):
+def test_someone_who_falls_beside_a_ghost_of_their_colours_stays_seen(seed, box):
     """G stands through start-up (the background holds them) and walks off; P, in the same blue top,
     has walked in and falls beside where G stood, just as G goes, and lies still touching G's ghost:
-    one still blob.  P's race box covers P and the ghost, and P's colours are on under a tenth of the
-    motion there: the box as a whole looks like a race on a ghost.  The blob that shows P's colours is
-    kept all the same, and P stays in the mask (the fall alarm needs them tracked)."""
+    one still blob.  Where P's race box covers P and the ghost, P's colours are on under a tenth of
+    the motion there: the box as a whole looks like a race on a ghost, but the blob that shows P's
+    colours is kept out of outline ghosts.  Where it covers P only, the blob is under half inside it,
+    and the background holds G's colours on it more than the frame shows them, as for a colour ghost;
+    but P's colours show on it inside P's box, and it is not one.  P stays in the mask either way (the
+    fall alarm needs them tracked)."""
     room = Room(seed=seed)
     g = Person(x=100, y=215)
     trousers = (150, 160, 165)  # light grey
@@ -135,7 +139,7 @@ def test_someone_who_falls_beside_a_ghost_of_their_colours_stays_seen(seed):
         if i >= leave and g_px.any():
             models.append(walked(1, g, box_of(g_px)))
         if i >= arrive + 5 and p_px.any():
-            models.append(walked(2, g, box_of(p_px | ghost_px)))  # G's colours: the same blue top
+            models.append(walked(2, g, box_of(p_px | ghost_px if box == "P and the ghost" else p_px)))  # G's colours: the same top
         m = core.process(img, i / FPS, i, models or None)
         if i >= fall:
             cover[i] = (m.motion & p_px).sum() / p_px.sum()
