@@ -32,6 +32,12 @@ log = logging.getLogger(__name__)
 GREY_SPREAD = 3.0  # mean |B-G| + |G-R| below this (0..510): the camera delivers grey frames
 
 
+def _clipped(box, shape: tuple[int, int]) -> tuple[int, int, int, int]:
+    """An image box (x0, y0, x1, y1) as ints inside an (H, W) frame (empty when x1 <= x0 or y1 <= y0)."""
+    h, w = shape
+    return max(0, int(box[0])), max(0, int(box[1])), min(w, int(box[2])), min(h, int(box[3]))
+
+
 class FrameError(ValueError):
     """A frame the core cannot read (wrong type, shape or size)."""
 
@@ -188,14 +194,12 @@ class CaptureCore:
     def _showing(self, models: list[ColourModel], mask: np.ndarray, out: MaskFrame) -> np.ndarray | None:
         """Inside each race's box, the motion blobs on which its colours show (``GHOST_MIN_OUTLINE_PX`` pixels):
         a race not seen in its box as a whole (``_seen``) still keeps these; None: no such blob."""
-        n, labels = cv2.connectedComponents(mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8), connectivity=8)
+        n, labels = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
         if n <= 1:
             return None
         kept = np.zeros(mask.shape, bool)
-        h, w = mask.shape
-        for model in models:
-            box = model.person[self.camera]  # _seen gave no benefit of the doubt: it has a box and a colour mask
-            x0, y0, x1, y1 = max(0, int(box[0])), max(0, int(box[1])), min(w, int(box[2])), min(h, int(box[3]))
+        for model in models:  # _seen gave no benefit of the doubt: each has a box and a colour mask
+            x0, y0, x1, y1 = _clipped(model.person[self.camera], mask.shape)
             inside = labels[y0:y1, x0:x1]
             shows = np.bincount(inside[out.colour[model.race][y0:y1, x0:x1]], minlength=n) >= GHOST_MIN_OUTLINE_PX
             shows[0] = False
@@ -215,8 +219,7 @@ class CaptureCore:
         room = self.motion.room_image
         if self.params.seen_share <= 0 or colour is None or box is None or room is None or room.ndim != 3:
             return True
-        h, w = mask.shape
-        x0, y0, x1, y1 = max(0, int(box[0])), max(0, int(box[1])), min(w, int(box[2])), min(h, int(box[3]))
+        x0, y0, x1, y1 = _clipped(box, mask.shape)
         roi = self.roi(model) if self.params.colour_scope == "roi" else None
         if roi is not None:
             x0, y0, x1, y1 = max(x0, roi[0]), max(y0, roi[1]), min(x1, roi[2]), min(y1, roi[3])
@@ -251,10 +254,9 @@ class CaptureCore:
     def _tracked_area(self, models: list[ColourModel], shape: tuple[int, int]) -> np.ndarray | None:
         """Where tracked people are in this camera: each model's person box (else its widened ROI)."""
         area = np.zeros(shape, bool)
-        h, w = shape
         for model in models:
             r = model.person.get(self.camera)
-            box = self.roi(model) if r is None else (max(0, int(r[0])), max(0, int(r[1])), min(w, int(r[2])), min(h, int(r[3])))
+            box = self.roi(model) if r is None else _clipped(r, shape)
             if box is not None and box[2] > box[0] and box[3] > box[1]:
                 area[box[1]:box[3], box[0]:box[2]] = True
         return area if area.any() else None
