@@ -68,8 +68,9 @@ TRACE_HZ = 5.0
 # posture they have then (issue 24): seated (sit-armchair-getup: sits 3-43 s, then gets up and
 # goes), lying in bed (lie-bed: lies 5-85 s), lying on the floor (fall-getup: on the floor
 # 7-27 s, then up), standing (stand-restart-go: two people, one at a counter before the wall, one
-# in the middle of the room, walk off at 14 and 22 s). Scored from 2 s after the start, the time capture takes to learn.
-RESTARTS = ("sit-armchair-getup@15", "lie-bed@20", "fall-getup@12", "stand-restart-go@5")
+# in the middle of the room, walk off at 14 and 22 s), lying on a high sofa (lie-sofa-high: lies 5-45 s, then sits up,
+# stands and goes). Scored from 2 s after the start, the time capture takes to learn.
+RESTARTS = ("sit-armchair-getup@15", "lie-bed@20", "fall-getup@12", "stand-restart-go@5", "lie-sofa-high@20")
 
 
 # ------------------------------------------------------------------ machine

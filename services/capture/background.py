@@ -90,6 +90,7 @@ class Motion:
     settling: bool = False  # the background is still being learned: the mask is empty, not "no motion"
     image: np.ndarray | None = None  # the frame as compared with the background (scaled to its light: follow_light)
     ghosts: list[tuple[int, int, int, int]] | None = None  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
+    room_colours: list[int] | None = None  # indices into ``colours`` of the races whose colours were the room's on a colour ghost healed now
 
 
 class MotionDetector(ABC):
@@ -147,6 +148,7 @@ class PaperBackground(MotionDetector):
         self._gain_until = 0.0
         self._healed: list[tuple[int, int, int, int]] = []  # boxes of the ghost blobs healed in this frame
         self._ghost_at: np.ndarray | None = None  # (H, W) float64: when each pixel was last healed as a ghost (ghost_rest_s)
+        self._room_colours: list[int] = []  # the races (indices into ``colours``) whose colours a colour ghost healed in this frame showed
 
     @property
     def room_image(self) -> np.ndarray | None:
@@ -298,7 +300,7 @@ class PaperBackground(MotionDetector):
 
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
               settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
-        self._healed = []
+        self._healed, self._room_colours = [], []
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
             return Motion(np.zeros(image.shape[:2], bool))
@@ -338,7 +340,8 @@ class PaperBackground(MotionDetector):
             if self._absorb_ghosts(image, t, mask, protect, tracked, settled, colours) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
-        return Motion(mask.view(bool), updated=updated, image=image, ghosts=self._healed or None)
+        return Motion(mask.view(bool), updated=updated, image=image, ghosts=self._healed or None,
+                      room_colours=self._room_colours or None)
 
     def _lighting_change(self, image: np.ndarray, t: float) -> Motion:
         self.lighting_changes += 1
@@ -508,15 +511,23 @@ class PaperBackground(MotionDetector):
         the background's pixels match their colour model and the frame's (the armchair, the
         floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
         (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match the model
-        of a race that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels
-        and its ring of room match any such race's, less than half of which lies in the person box of
-        any of them, and on which none of them shows its colours inside its box (``GHOST_MIN_OUTLINE_PX``),
-        is a ghost, under any race.  A person standing in front of it shows
-        their colours in the frame; a room of their colours shows them around it too; and where a
-        person who went somewhere is, a still blob is them, whatever the background holds (bob's
-        legs before a sofa of his shirt's green; someone lying on a dark rug the colour of a
-        visitor's trousers); and one who shows their colours on it, inside their box, is on it (someone
-        who fell against the ghost of someone of their colours: one blob, mostly the ghost).
+        of a race R that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels
+        and its ring of room match R's (or any other such model that is not the room's around it),
+        less than half of which lies in R's person box and on which R's colours do not show inside
+        that box (``GHOST_MIN_OUTLINE_PX``), is R's ghost; it heals, under any race, unless another
+        such race is on it (half of it in its box, or its colours showing on it inside the box).  A
+        person standing in front of it shows their colours in the frame; a room of their colours
+        shows them around it too; and where a person who went somewhere is, a still blob is them,
+        whatever the background holds (bob's legs before a sofa of his shirt's green; someone lying
+        on a dark rug the colour of a visitor's trousers; someone who fell against the ghost of
+        someone of their colours: one blob, mostly the ghost, that shows their colours in their box).
+        Except a race whose colours are the room's around the blob (``colour_ghost_share`` of the
+        ring, at least half its share of the blob) and inside whose box the blob is R's ghost by the
+        same measure (the background holds R's colours on ``colour_ghost_share`` of it there): a race
+        born on the ghost as it appeared, whose colours it learnt there are the room's (the sofa
+        where someone lay), not someone of the room's colours beside it (their box holds them, not
+        the ghost).  Such races, with their colours on ``colour_ghost_share`` of a blob that heals,
+        are noted (``_room_colours``): they learnt the room on a ghost.
         """
         if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
             return np.zeros(mask.shape, bool)
@@ -530,20 +541,38 @@ class PaperBackground(MotionDetector):
         ring[mask.view(bool)] = 0  # the room around each blob, not what moves nor other blobs
         area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
         around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
-        in_frame, held = np.zeros(mask.shape, bool), np.zeros(n)
-        there = np.zeros(n)  # the largest share of each blob inside one of those people's boxes
-        theirs = np.zeros(n, bool)  # ... and the blobs on which one of them shows their colours, inside their box
-        for boxes, where in colours:  # at most max_races models
+        K = len(colours)  # at most max_races models
+        on, around_, held = (np.zeros((K, n)) for _ in range(3))
+        here = np.zeros((K, n), bool)  # it is in their box (half of it) or shows their colours there
+        held_px = []  # where the background holds each one's colours
+        for k, (boxes, where) in enumerate(colours):
             matches = apply_boxes(frame_hsv, boxes)
-            in_frame |= matches
-            held = np.maximum(held, np.bincount(labels[apply_boxes(bg_hsv, boxes)], minlength=n) / area)
+            held_px.append(apply_boxes(bg_hsv, boxes))
+            on[k] = np.bincount(labels[matches], minlength=n) / area
+            around_[k] = np.bincount(ring[matches], minlength=n) / around
+            held[k] = np.bincount(labels[held_px[k]], minlength=n) / area
             if where is not None:
-                there = np.maximum(there, np.bincount(labels[where], minlength=n) / area)
-                theirs |= np.bincount(labels[matches & where], minlength=n) >= GHOST_MIN_OUTLINE_PX
-        shown = np.maximum(np.bincount(labels[in_frame], minlength=n) / area, np.bincount(ring[in_frame], minlength=n) / around)
-        wins = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * shown) & (there < COLOUR_GHOST_MAX_INSIDE) & ~theirs
-        wins &= area >= GHOST_MIN_OUTLINE_PX
+                here[k] = ((np.bincount(labels[where], minlength=n) / area >= COLOUR_GHOST_MAX_INSIDE)
+                           | (np.bincount(labels[matches & where], minlength=n) >= GHOST_MIN_OUTLINE_PX))
+        shown = np.maximum(on, around_)
+        room = (around_ >= self.p.colour_ghost_share) & (around_ * 2 >= on)  # their colours are the room's around it
+        others = np.where(room, 0.0, shown).max(axis=0)  # what the frame shows of anyone's colours but the room's
+        ghost_of = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * np.maximum(shown, others)) & ~here
+        # one of them with the room's colours there stands on that ghost when, inside their box, the blob is it
+        # by the same measure (the background holds the other's colours on colour_ghost_share of it): a race
+        # that learnt the sofa on the ghost of someone who lay on it, not someone of the room's colours beside it
+        on_ghost = np.zeros((K, n), bool)
+        for x in np.flatnonzero((here & room).any(axis=1)):
+            where = colours[x][1]
+            inside = np.maximum(np.bincount(labels[where], minlength=n), 1)
+            for r in np.flatnonzero(ghost_of.any(axis=1)):
+                if r != x:
+                    on_ghost[x] |= ghost_of[r] & (np.bincount(labels[held_px[r] & where], minlength=n) / inside >= self.p.colour_ghost_share)
+        person = here & ~(room & on_ghost)  # one of them is on it
+        wins = ghost_of.any(axis=0) & ~person.any(axis=0) & (area >= GHOST_MIN_OUTLINE_PX)
         wins[0] = False
+        # a race on one of them, showing its colours there, had the room's: it learnt them on the ghost
+        self._room_colours = np.flatnonzero((here & room & on_ghost & (on >= self.p.colour_ghost_share) & wins).any(axis=1)).tolist()
         return wins[labels]
 
     def _restore_absorbed(self, image: np.ndarray, t: float) -> bool:

@@ -61,7 +61,8 @@ class CaptureCore:
         self._protect: np.ndarray | None = None  # tracked-race pixels of the last frame
         self._tracked: np.ndarray | None = None  # the tracked races' (widened) ROIs in the last frame
         self._settled: np.ndarray | None = None  # ... those of the races that have walked (people, not ghosts)
-        self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are
+        self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are ...
+        self._went_ids: list[int] = []  # ... and their races
         self.learning_since: float | None = None  # since when (the background model's time) its background is being learnt, None: learnt ...
         self._learnt_at: float | None = None  # ... and since when it has been learnt again (learn_steady_s)
         self._learning_t: float | None = None  # the background model's time of the last frame it learnt from
@@ -140,12 +141,14 @@ class CaptureCore:
         motion = self.motion.apply(grey if bgr is None else bgr, steady, self._protect if self.params.protect_tracked else None,
                                    self._tracked if self.params.protect_tracked else None, self._settled, self._went)
         self._learning(motion, steady)
+        went, self._went_ids = self._went_ids, []
         if bgr is not None and motion.image is not None and motion.image.ndim == 3:
             bgr = motion.image  # its colours under the background's light (follow_light)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling,
-                        ghosts=list(motion.ghosts or []))
+                        ghosts=list(motion.ghosts or []),
+                        room_colours=sorted({went[k] for k in motion.room_colours or [] if 0 <= k < len(went)}))
         self._protect = self._tracked = self._settled = self._went = None
         if greyscale:
             self._ghost_guards(models, motion.mask, out, greyscale)
@@ -173,11 +176,14 @@ class CaptureCore:
         of someone who went shows the room, and the background holds more of its colours than the frame
         (a race born beside a person walking off that slid back onto their ghost, and counted the slide
         as a walk).  Colour ghosts keep their own rule (a blob at least half inside the box of a race that
-        went somewhere is not judged): a still part of someone before something of their colours (legs
-        before a sofa of their shirt's) shows little of them there too."""
+        went somewhere is not judged, unless that race's colours are the room's there and its box holds the
+        ghost): a still part of someone before something of their colours (legs before a sofa of their
+        shirt's) shows little of them there too.  The races the detector names with a colour ghost it healed
+        (their colours were the room's on it) go out with the masks (``MaskFrame.room_colours``)."""
         if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
             went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
             self._went = [(m.boxes, self._tracked_area([m], mask.shape)) for m in went] or None
+            self._went_ids = [m.race for m in went]
         if not models or not self.params.protect_tracked:
             return
         self._tracked = self._tracked_area(models, mask.shape)

@@ -154,6 +154,7 @@ class MaskFrame:
     lighting_change: bool = False
     settling: bool = False  # capture is (re)learning its background: the motion mask is empty, not "nobody moves"
     ghosts: list[tuple[int, int, int, int]] = field(default_factory=list)  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
+    room_colours: list[int] = field(default_factory=list)  # races whose colours were the room's on a colour ghost healed in this frame
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -183,10 +184,11 @@ class Masks(Message):
     lighting_change: bool = False
     settling: bool = False
     ghosts: list[list[int]] = field(default_factory=list)  # x0, y0, x1, y1 of each blob healed as a ghost (what was no one)
+    room_colours: list[int] = field(default_factory=list)  # races whose colours were the room's on a colour ghost healed now (they learnt the room)
     RANGES: ClassVar[dict[str, tuple[float, float]]] = {
         "width": (1, 4096), "height": (1, 4096), "grid": (1, 256), "hist_cells": (0, 65535), "races": (0, 2**31),
-        "race_hist": (0, 2**32), "race_cover": (0.0, 1.0), "ghosts": (0, 4096)}
-    CAPS: ClassVar[dict[str, str]] = {"races": "max_races", "race_hist": "max_races", "race_cover": "max_races"}
+        "race_hist": (0, 2**32), "race_cover": (0.0, 1.0), "ghosts": (0, 4096), "room_colours": (0, 2**31)}
+    CAPS: ClassVar[dict[str, str]] = {"races": "max_races", "race_hist": "max_races", "race_cover": "max_races", "room_colours": "max_races"}
 
     def validate(self, limits: MessageLimits = DEFAULT_LIMITS) -> None:
         if len(self.grid) != 2:
@@ -197,6 +199,8 @@ class Masks(Message):
             raise DecodeError("masks: race_cover must have one value per race")
         if len(set(self.races)) != len(self.races):
             raise DecodeError("masks: a race is listed twice")
+        if len(set(self.room_colours)) != len(self.room_colours):
+            raise DecodeError("masks: a race is listed twice in room_colours")
         bits = self.width * self.height * (1 + len(self.races))
         if bits > limits.max_mask_bits:
             raise DecodeError(f"masks: {self.width}x{self.height} with {len(self.races)} races is {bits} mask bits "
@@ -224,7 +228,7 @@ class Masks(Message):
             race_hist=[np.asarray(frame.race_hist.get(r, np.zeros(HIST_LEN)), dtype=int).tolist() for r in races] if frame.race_hist else [],
             race_cover=[round(float(frame.race_cover.get(r, 0.0)), 4) for r in races] if frame.race_cover else [],
             greyscale=frame.greyscale, lighting_change=frame.lighting_change, settling=frame.settling,
-            ghosts=[list(map(int, b)) for b in frame.ghosts],
+            ghosts=[list(map(int, b)) for b in frame.ghosts], room_colours=[int(r) for r in frame.room_colours],
             t_ns=int(frame.t * 1e9), seq=frame.seq, **header,
         )
 
@@ -246,7 +250,7 @@ class Masks(Message):
         race_cover = {r: float(c) for r, c in zip(self.races, self.race_cover)}
         return MaskFrame(self.camera, self.t_ns / 1e9, self.seq, unpack_masks(self.motion, shape),
                          hist.reshape(rows, cols, HIST_LEN), colour, race_hist, race_cover, self.greyscale, self.lighting_change,
-                         self.settling, [tuple(b) for b in self.ghosts])
+                         self.settling, [tuple(b) for b in self.ghosts], list(self.room_colours))
 
 
 @message

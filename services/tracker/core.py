@@ -236,6 +236,17 @@ class TrackerCore:
             out.append(boxes)
         return out
 
+    def _learnt_on_ghost(self, info: RaceInfo) -> bool:
+        """Capture named the race (``MaskFrame.room_colours``: its colours were the room's on a colour ghost
+        healed under it) in a view where one of the ghosts it healed meets the race's person box."""
+        for cid, f in zip(self.rig.ids, self.frames):
+            box = info.person.get(cid)
+            if f is None or box is None or info.id not in f.room_colours:
+                continue
+            if any(g[0] < box[2] and box[0] < g[2] and g[1] < box[3] and box[1] < g[3] for g in f.ghosts):
+                return True
+        return False
+
     def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray, alone: np.ndarray) -> None:
         """Learn the race's colour model once it is seen, then re-learn it every ``colour_relearn_s``
         from the views where it is ``alone`` ((C,) bool: no other race's person overlaps it there;
@@ -245,8 +256,14 @@ class TrackerCore:
         rois = colour.roi(uv, seen, fit, self.rig.size)
         if info.colour is not None:
             covers = [f.race_cover[info.id] for f in self.frames if f is not None and info.id in f.race_cover]
-            if covers and float(np.median(covers)) > p.max_colour_cover:
-                # the model matches much of the room (floor, wall): it is no person's colour
+            learnt_room = self._learnt_on_ghost(info)
+            if learnt_room:  # its colours were the room's on a ghost healed under it: it learnt them there, and
+                # what it walked was the ghost (a race sliding over it as it appeared): no walk of anyone's
+                info.walked = info.travelled = info.sank = False
+                info.stature, info.stature_samples, info.walk_from = None, 0, None
+            if (covers and float(np.median(covers)) > p.max_colour_cover) or learnt_room:
+                # the model matches much of the room (floor, wall), or what a ghost healed under the race showed
+                # (capture: the room's colours around it too): it is no person's colour
                 info.colour = None
                 info.colour_learned_at = t
                 info.colour_rejected += 1

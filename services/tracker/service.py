@@ -56,8 +56,10 @@ class TrackerService(Service):
         self.rate = max(c.fps for c in room.cameras)
         self._latest: dict[str, tuple[float, MaskFrame]] = {}  # camera -> (arrival monotonic, frame)
         # camera -> the ghost boxes of the masks that arrived since the last step: a frame replaced
-        # before a step would take its ghosts with it, and the race on them would live on
+        # before a step would take its ghosts with it, and the race on them would live on; the same for
+        # the races whose colours were the room's on a ghost healed (they would keep them)
         self._ghosts: dict[str, list[tuple[int, int, int, int]]] = {}
+        self._room_colours: dict[str, set[int]] = {}
         self._camera_state: dict[str, str] = {}
         self._new = threading.Event()
         self._lock = threading.Lock()
@@ -102,6 +104,8 @@ class TrackerService(Service):
             pending = self._ghosts.setdefault(msg.camera, [])
             pending.extend(frame.ghosts)
             del pending[:-self.max_pending_ghosts]
+            room = self._room_colours.setdefault(msg.camera, set())
+            room.update(frame.room_colours[: max(0, self.max_pending_ghosts - len(room))])
             self._latest[msg.camera] = (time.monotonic(), frame)
         self._new.set()
 
@@ -124,13 +128,13 @@ class TrackerService(Service):
 
     def _current(self) -> dict[str, MaskFrame | None]:
         """The latest masks of each camera (None: stale), each carrying the ghosts healed since the
-        last step, once: a step that reuses a frame gets none."""
+        last step (and the races that had the room's colours on them), once: a step that reuses a frame gets none."""
         now = time.monotonic()
         with self._lock:
             out: dict[str, MaskFrame | None] = {}
             for cid, (arrived, f) in self._latest.items():
-                ghosts = self._ghosts.pop(cid, [])
-                out[cid] = dataclasses.replace(f, ghosts=ghosts) if now - arrived <= self.stale_s else None
+                ghosts, room = self._ghosts.pop(cid, []), sorted(self._room_colours.pop(cid, set()))
+                out[cid] = dataclasses.replace(f, ghosts=ghosts, room_colours=room) if now - arrived <= self.stale_s else None
             return out
 
     def _run(self) -> None:

@@ -144,3 +144,81 @@ def test_someone_who_falls_beside_a_ghost_of_their_colours_stays_seen(seed, box)
         if i >= fall:
             cover[i] = (m.motion & p_px).sum() / p_px.sum()
     assert min(cover[fall + int(s * FPS)] for s in (0.5, 1, 1.5, 2, 3, 4.9)) > 0.9, cover
+
+
+@pytest.mark.parametrize("shirt", [(200, 60, 40), (40, 50, 190)])  # blue, red
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_race_that_learnt_the_room_on_a_ghost_does_not_keep_it(seed, shirt):
+    """G lies on the sofa through start-up (the background holds them), gets up and walks off, their race
+    following them; a second race that walked is left on their ghost, with the sofa's colours (learnt
+    there: the ghost's motion pixels show the sofa).  Those colours are on the ghost in the frame, and on
+    the sofa around it: the room's, no sign of anyone.  The background holds G's colours there and the
+    frame does not: capture heals it by G's colours and names the race that had the room's colours on it
+    (``room_colours``: the tracker drops that model and its walk), and the rest of the ghost (G's legs, not
+    of G's shirt) heals as outline ghosts do: nothing is left 2 s after G went.  P, in a shirt of the sofa's
+    colour, walked in and stands still before the sofa: P stays in the mask and is not named."""
+    room = Room(seed=seed)
+    sofa = (70, 90, 120)  # scenes.Room's sofa
+    g = Person(x=28, y=198, shirt=shirt, lying=(76, 20))
+    p_at = Person(x=180, y=215, shirt=sofa)
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)
+    ghost_px = room.render([g])[1] > 0
+    ghost_box = box_of(ghost_px)
+    leave = int(4 * FPS)
+    cover, named, p_cover = {}, set(), {}
+    for i in range(leave + int(4 * FPS)):
+        people = [Person(x=180, y=215, shirt=sofa) if i >= leave - 30 else Person(x=330 - 5 * i, y=215, shirt=sofa)]
+        if i < leave:
+            people.append(g)
+        else:  # up and off to the right
+            people.append(Person(x=min(300, 70 + 8 * (i - leave)), y=215, shirt=shirt))
+        img, labels = room.render(people)
+        models = None
+        if i > leave + 3:  # once named, the tracker drops that race's model and its walk (TrackerCore._learn_colour)
+            on_ghost = (ColourModel(2, [], {}, {"cam": ghost_box}, still=True, travelled=False) if named else
+                        ColourModel(2, shirt_boxes(Person(0, 0, shirt=sofa)), {"cam": ghost_box}, {"cam": ghost_box},
+                                    still=False, travelled=True))
+            models = [walked(1, people[1], box_of(labels == 2)), walked(3, p_at, box_of(labels == 1)), on_ghost]
+        m = core.process(img, i / FPS, i, models)
+        named |= set(m.room_colours)
+        cover[i] = (m.motion & ghost_px & (labels == 0)).mean() / ghost_px.mean()
+        p_cover[i] = (m.motion & (labels == 1)).sum() / max(1, (labels == 1).sum())
+    assert cover[leave + 8] > 0.3  # G went: their ghost shows
+    assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02
+    assert named == {2}
+    before = p_cover[leave - 1]  # P, standing still, before anything heals
+    assert before > 0.8 and min(p_cover[i] for i in range(leave + 20, leave + int(4 * FPS))) > before - 0.02  # (G passed in front of P)
+
+
+@pytest.mark.parametrize("shirt", [(70, 90, 120), (100, 115, 125)])  # the sofa's colour, the grey floor's
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_someone_of_the_rooms_colours_who_falls_against_a_ghost_stays_seen(seed, shirt):
+    """G lies on the sofa through start-up; P, in a shirt of the room's colours, has walked in and falls,
+    lying on the floor in front of the sofa against G's ghost (one still blob), and G then gets up and
+    goes.  P's colours are the room's around the blob, as those of a race that learnt the sofa on a
+    ghost are; but inside P's box the blob is P, not G's ghost (the background holds G's colours on
+    little of it): P keeps the blob, stays in the mask and is not named in ``room_colours``."""
+    room = Room(seed=seed)
+    g = Person(x=28, y=198, lying=(76, 20))
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)
+    arrive, fall, leave = int(3 * FPS), int(5 * FPS), int(7 * FPS)
+    named, cover = set(), {}
+    for i in range(leave + int(5 * FPS)):
+        people = [g if i < leave else Person(x=min(300, 70 + 8 * (i - leave)), y=215)]  # G, up and off to the right
+        if i >= arrive:
+            people.append(Person(x=max(40, 330 - 10 * (i - arrive)), y=215, shirt=shirt) if i < fall else
+                          Person(x=30, y=217, shirt=shirt, lying=(70, 18)))
+        img, labels = room.render(people)
+        g_px, p_px = labels == 1, labels == 2
+        models = []
+        if i > leave + 3:
+            models.append(walked(1, people[0], box_of(g_px)))
+        if i >= arrive + 5 and p_px.any():
+            models.append(walked(2, people[1], box_of(p_px)))
+        m = core.process(img, i / FPS, i, models or None)
+        named |= set(m.room_colours)
+        if i >= fall + 15:
+            cover[i] = (m.motion & p_px).sum() / p_px.sum()
+    assert not named
+    before = cover[leave - 1]  # lying still, before G goes
+    assert before > 0.5 and min(cover[i] for i in range(leave, leave + int(5 * FPS))) >= before - 0.02, cover

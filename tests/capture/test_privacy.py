@@ -120,6 +120,7 @@ def test_capture_publishes_only_binary_masks_and_coarse_statistics(router, make_
             assert len(msg.race_hist) in (0, len(msg.races)) and all(len(r) == HIST_LEN for r in msg.race_hist)
             # healed ghosts: a few boxes of four numbers inside the image, no pixels
             assert len(msg.ghosts) <= MAX_GHOST_BOXES and all(len(b) == 4 and b[2] <= w and b[3] <= h for b in msg.ghosts)
+            assert all(isinstance(r, int) for r in msg.room_colours)  # race numbers, no more
             assert len(blobs) == 3 and sum(len(b) for b in blobs) == len(msg.motion) + len(msg.hist) + len(msg.colour)
             frame = msg.to_frame()
             assert frame.motion.dtype == bool and all(m.dtype == bool for m in frame.colour.values())

@@ -79,3 +79,17 @@ def test_the_ghosts_capture_healed_travel_as_boxes_and_bad_boxes_are_named():
         msg.ghosts = bad
         with pytest.raises(DecodeError, match=r"ghosts\[0\] must be \[x0, y0, x1, y1\]"):
             decode(encode(msg), Masks)
+
+
+def test_the_races_named_with_a_healed_ghost_travel_as_numbers_and_a_repeat_is_named():
+    """``room_colours``: the races whose colours were the room's on a colour ghost capture healed."""
+    motion = np.zeros((240, 320), bool)
+    frame = MaskFrame("cam1", 1.0, 3, motion, np.zeros((6, 8, HIST_LEN), np.uint16), ghosts=[(140, 100, 170, 140)], room_colours=[4, 9])
+    assert decode(encode(Masks.from_frame(frame, room="living")), Masks).to_frame().room_colours == [4, 9]
+    msg = Masks.from_frame(frame, room="living")
+    msg.room_colours = [4, 4]
+    with pytest.raises(DecodeError, match="listed twice in room_colours"):
+        decode(encode(msg), Masks)
+    msg.room_colours = [-1]
+    with pytest.raises(DecodeError, match="room_colours"):
+        decode(encode(msg), Masks)

@@ -271,14 +271,18 @@ def test_after_all_that_a_valid_message_of_each_kind_is_still_handled(handlers):
 def test_the_ghosts_a_camera_reports_reach_the_tracker_once_though_newer_masks_replace_theirs(handlers):
     """The tracker steps on the newest masks of each camera; a masks message that carried healed
     ghosts and was replaced before a step would take them along, and the race on them would live
-    on. Each step gets the ghosts that arrived since the last one, once."""
+    on. Each step gets the ghosts that arrived since the last one, once (and the races capture named
+    with them, whose colours were the room's there)."""
     tracker, key = handlers.tracker, keys.masks(SITE, "living", "cam1")
     motion = np.zeros((H, W), bool)
-    for ghosts in ([[10, 20, 40, 80]], [], [[100, 100, 120, 140]]):
+    for ghosts, room in (([[10, 20, 40, 80]], [3]), ([], []), ([[100, 100, 120, 140]], [5, 3])):
         tracker._on_masks(key, decode(encode(Masks(room="living", camera="cam1", width=W, height=H, motion=pack_masks(motion),
-                                                  ghosts=ghosts))))
-    assert tracker._current()["cam1"].ghosts == [(10, 20, 40, 80), (100, 100, 120, 140)]
-    assert tracker._current()["cam1"].ghosts == []  # the same masks again: no ghost twice
+                                                  ghosts=ghosts, room_colours=room))))
+    current = tracker._current()["cam1"]
+    assert current.ghosts == [(10, 20, 40, 80), (100, 100, 120, 140)]
+    assert current.room_colours == [3, 5]  # the races named with them (they learnt the room's colours on a ghost)
+    again = tracker._current()["cam1"]
+    assert again.ghosts == [] and again.room_colours == []  # the same masks again: no ghost twice
 
 
 def test_masks_and_camera_states_are_believed_only_on_their_own_cameras_key(handlers):

@@ -95,3 +95,51 @@ def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fal
     the race on what the views left of it sank to 0.28 m: a fall confirmed at 363.7 s.  The rest of a
     ghost heals with it (CaptureParams.ghost_rest_s)."""
     _restart_leaves_no_phantom("day-in-the-flat", 372.0, 300.0, None, seed=1, rules={"fall": {"dwell_s": 10}})
+
+
+@pytest.mark.parametrize("case", ["named on its ghost", "not named", "named, no ghost", "named, the ghost elsewhere"])
+def test_a_race_whose_colours_were_the_room_on_a_healed_ghost_loses_them_and_its_walk(case):
+    """Capture names the races whose colours were the room's on a colour ghost it healed under them
+    (``MaskFrame.room_colours``): such a race learnt them on the ghost, and what it walked was the
+    ghost as it appeared.  It loses its model and its walk (capture then heals outline ghosts under it,
+    and it dies with the ghost as any race that went nowhere).  Believed only with a healed ghost that
+    meets the race's person box in that view: a race not named, or named with no such ghost (a
+    malformed or forged message), keeps both."""
+    from services.common.schema import ColourModel
+
+    tracker = _tracker()
+    point = np.array([2.0, 2.0, 0.8])
+    info = tracker.races.found(np.tile(point, (5, 1)), 0.0, tracker.rng, tracker.sigma)
+    info.confirmed = True
+    cams = range(len(tracker.rig.ids))
+    tracker.step(0.9, _frames(tracker, point, [], moving_in=cams))  # where the person is in each view
+    assert info.person
+    info.walked = info.travelled = True
+    info.stature, info.stature_samples = 1.1, 12
+    info.colour, info.colour_learned_at = ColourModel(info.id, [(40, 60, 40, 150, 0, 140)]), 0.9
+    frames = _frames(tracker, np.array([0.3, 0.3, 0.8]) if case.endswith("elsewhere") else point,
+                     [] if case.endswith("no ghost") else [0], moving_in=cams, moving_at=[point])
+    first = tracker.rig.ids[0]
+    frames[first] = dataclasses.replace(frames[first], room_colours=[] if case == "not named" else [info.id])
+    tracker.step(1.0, frames)
+    named = case == "named on its ghost"
+    assert (info.colour is None) == named and info.colour_rejected == int(named)
+    assert (info.walked, info.travelled, info.stature_samples > 0) == ((False,) * 3 if named else (True,) * 3)
+    models = {m.race: m for m in tracker.colour_models()}
+    assert models[info.id].still == named and models[info.id].travelled != named
+
+
+def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_they_go():
+    """lie-sofa-high from 20 s: the system starts while ivan lies still on the sofa (the first background
+    holds him).  At 45.6 s he sits up, stands and walks off; a race born on the ghost of where he lay
+    learnt the sofa's colours there and slid along it as fast as a walk, and shielded the ghost: it was
+    published on the sofa to the end of the scene.  Capture heals the ghost by ivan's colours and names
+    that race (its colours are the sofa's around it), which loses its model and walk and dies: from 3 s
+    after he has left the sofa, one track, on him, and no fall alarm."""
+    run = run_scenario("lie-sofa-high", 55.0, alarms=True, start_s=20.0, warmup_s=22.0, seed=0)
+    assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
+    after = [(tracks, truth) for t, tracks, truth in run.steps if t >= 51.0]
+    assert after
+    for tracks, truth in after:
+        assert len(tracks) == 1
+        assert np.hypot(tracks[0]["x"] - truth[0]["torso"][0], tracks[0]["y"] - truth[0]["torso"][1]) < 0.5
