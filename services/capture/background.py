@@ -90,7 +90,7 @@ class Motion:
     settling: bool = False  # the background is still being learned: the mask is empty, not "no motion"
     image: np.ndarray | None = None  # the frame as compared with the background (scaled to its light: follow_light)
     ghosts: list[tuple[int, int, int, int]] | None = None  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
-    room_colours: list[int] | None = None  # indices into ``colours`` of the races whose colours were the room's on a colour ghost healed now
+    room_colours: list[int] | None = None  # indices into ``colours`` of the races whose colours are the room's on what would be a colour ghost
 
 
 class MotionDetector(ABC):
@@ -148,7 +148,7 @@ class PaperBackground(MotionDetector):
         self._gain_until = 0.0
         self._healed: list[tuple[int, int, int, int]] = []  # boxes of the ghost blobs healed in this frame
         self._ghost_at: np.ndarray | None = None  # (H, W) float64: when each pixel was last healed as a ghost (ghost_rest_s)
-        self._room_colours: list[int] = []  # the races (indices into ``colours``) whose colours a colour ghost healed in this frame showed
+        self._room_colours: list[int] = []  # the races (indices into ``colours``) named in this frame (``_colour_ghosts``)
 
     @property
     def room_image(self) -> np.ndarray | None:
@@ -511,23 +511,22 @@ class PaperBackground(MotionDetector):
         the background's pixels match their colour model and the frame's (the armchair, the
         floor) do not, nor does the room around the blob: a blob still for ``learned_ghost_s``
         (at least 1 s), at least ``colour_ghost_share`` of whose background pixels match the model
-        of a race R that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels
-        and its ring of room match R's (or any other such model that is not the room's around it),
-        less than half of which lies in R's person box and on which R's colours do not show inside
-        that box (``GHOST_MIN_OUTLINE_PX``), is R's ghost; it heals, under any race, unless another
-        such race is on it (half of it in its box, or its colours showing on it inside the box).  A
+        of a race that walked somewhere, ``colour_ghost_ratio`` times more than its frame pixels and
+        its ring of room match any such race's, and on which none of them is (half of it in their
+        box, or their colours showing on it inside their box: ``GHOST_MIN_OUTLINE_PX``), is a ghost,
+        under any race, and heals.  A
         person standing in front of it shows their colours in the frame; a room of their colours
         shows them around it too; and where a person who went somewhere is, a still blob is them,
         whatever the background holds (bob's legs before a sofa of his shirt's green; someone lying
         on a dark rug the colour of a visitor's trousers; someone who fell against the ghost of
         someone of their colours: one blob, mostly the ghost, that shows their colours in their box).
-        Except a race whose colours are the room's around the blob (``colour_ghost_share`` of the
-        ring, at least half its share of the blob) and inside whose box the blob is R's ghost by the
-        same measure (the background holds R's colours on ``colour_ghost_share`` of it there): a race
-        born on the ghost as it appeared, whose colours it learnt there are the room's (the sofa
-        where someone lay), not someone of the room's colours beside it (their box holds them, not
-        the ghost).  Such races, with their colours on ``colour_ghost_share`` of a blob that heals,
-        are noted (``_room_colours``): they learnt the room on a ghost.
+        Where a blob would be R's ghost by R's colours alone but for races on it whose colours are the
+        room's around it (``colour_ghost_share`` of the ring, at least half their share of the blob)
+        and inside whose box it is R's ghost by the same measure (the background holds R's colours on
+        ``colour_ghost_share`` of it there), nothing heals and those races (their colours on
+        ``colour_ghost_share`` of the blob) are noted (``_room_colours``): a race born on the ghost as it
+        appeared learnt the room there (the sofa where someone lay), but so looks someone of the sofa's
+        colours lying over a cushion of another's; the tracker tells them by where they walked.
         """
         if not colours or self.p.colour_ghost_ratio <= 0 or image.ndim != 3:
             return np.zeros(mask.shape, bool)
@@ -545,8 +544,10 @@ class PaperBackground(MotionDetector):
         on, around_, held = (np.zeros((K, n)) for _ in range(3))
         here = np.zeros((K, n), bool)  # it is in their box (half of it) or shows their colours there
         held_px = []  # where the background holds each one's colours
+        in_frame = np.zeros(mask.shape, bool)  # where the frame shows any of them
         for k, (boxes, where) in enumerate(colours):
             matches = apply_boxes(frame_hsv, boxes)
+            in_frame |= matches
             held_px.append(apply_boxes(bg_hsv, boxes))
             on[k] = np.bincount(labels[matches], minlength=n) / area
             around_[k] = np.bincount(ring[matches], minlength=n) / around
@@ -555,12 +556,17 @@ class PaperBackground(MotionDetector):
                 here[k] = ((np.bincount(labels[where], minlength=n) / area >= COLOUR_GHOST_MAX_INSIDE)
                            | (np.bincount(labels[matches & where], minlength=n) >= GHOST_MIN_OUTLINE_PX))
         shown = np.maximum(on, around_)
+        # the rule that heals: a blob none of them is on, whose background holds someone's colours more than
+        # the frame and the room around it show anyone's (every model, the room's too)
+        union = np.maximum(np.bincount(labels[in_frame], minlength=n) / area, np.bincount(ring[in_frame], minlength=n) / around)
+        wins = ((held.max(axis=0) >= self.p.colour_ghost_share) & (held.max(axis=0) >= self.p.colour_ghost_ratio * union)
+                & ~here.any(axis=0) & (area >= GHOST_MIN_OUTLINE_PX))
+        wins[0] = False
+        # and the races that alone keep a blob from being R's ghost with colours that are the room's around it,
+        # their box holding R's ghost: named, not overruled (the tracker judges by where they walked)
         room = (around_ >= self.p.colour_ghost_share) & (around_ * 2 >= on)  # their colours are the room's around it
         others = np.where(room, 0.0, shown).max(axis=0)  # what the frame shows of anyone's colours but the room's
         ghost_of = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * np.maximum(shown, others)) & ~here
-        # one of them with the room's colours there stands on that ghost when, inside their box, the blob is it
-        # by the same measure (the background holds the other's colours on colour_ghost_share of it): a race
-        # that learnt the sofa on the ghost of someone who lay on it, not someone of the room's colours beside it
         on_ghost = np.zeros((K, n), bool)
         for x in np.flatnonzero((here & room).any(axis=1)):
             where = colours[x][1]
@@ -568,11 +574,9 @@ class PaperBackground(MotionDetector):
             for r in np.flatnonzero(ghost_of.any(axis=1)):
                 if r != x:
                     on_ghost[x] |= ghost_of[r] & (np.bincount(labels[held_px[r] & where], minlength=n) / inside >= self.p.colour_ghost_share)
-        person = here & ~(room & on_ghost)  # one of them is on it
-        wins = ghost_of.any(axis=0) & ~person.any(axis=0) & (area >= GHOST_MIN_OUTLINE_PX)
-        wins[0] = False
-        # a race on one of them, showing its colours there, had the room's: it learnt them on the ghost
-        self._room_colours = np.flatnonzero((here & room & on_ghost & (on >= self.p.colour_ghost_share) & wins).any(axis=1)).tolist()
+        only = ghost_of.any(axis=0) & ~(here & ~(room & on_ghost)).any(axis=0) & ~wins & (area >= GHOST_MIN_OUTLINE_PX)
+        only[0] = False
+        self._room_colours = np.flatnonzero((here & room & on_ghost & (on >= self.p.colour_ghost_share) & only).any(axis=1)).tolist()
         return wins[labels]
 
     def _restore_absorbed(self, image: np.ndarray, t: float) -> bool:

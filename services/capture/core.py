@@ -176,10 +176,10 @@ class CaptureCore:
         of someone who went shows the room, and the background holds more of its colours than the frame
         (a race born beside a person walking off that slid back onto their ghost, and counted the slide
         as a walk).  Colour ghosts keep their own rule (a blob at least half inside the box of a race that
-        went somewhere is not judged, unless that race's colours are the room's there and its box holds the
-        ghost): a still part of someone before something of their colours (legs before a sofa of their
-        shirt's) shows little of them there too.  The races the detector names with a colour ghost it healed
-        (their colours were the room's on it) go out with the masks (``MaskFrame.room_colours``)."""
+        went somewhere is not judged): a still part of someone before something of their colours (legs
+        before a sofa of their shirt's) shows little of them there too.  The races the detector names (their
+        colours the room's on what would otherwise be someone's colour ghost in their box) go out with the
+        masks (``MaskFrame.room_colours``), for the tracker to judge."""
         if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
             went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
             self._went = [(m.boxes, self._tracked_area([m], mask.shape)) for m in went] or None

@@ -197,7 +197,7 @@ class TrackerCore:
         self.body.update(t, self._dt_step, R)
         for r, info in enumerate(races.info[:R]):
             info.cameras = [cid for c, cid in enumerate(self.rig.ids) if self.fitness.active[c] and seen[c, r].mean() > 0.5]
-            self._learn_colour(t, info, uv[:, r], seen[:, r], races.fit[r], ~crowded[:, r])
+            self._learn_colour(t, r, info, uv[:, r], seen[:, r], races.fit[r], ~crowded[:, r])
             info.person = {cid: people[c][r] for c, cid in enumerate(self.rig.ids) if people[c][r] is not None}
 
     def _columns(self, t: float, idx: np.ndarray) -> np.ndarray:
@@ -236,18 +236,24 @@ class TrackerCore:
             out.append(boxes)
         return out
 
-    def _learnt_on_ghost(self, info: RaceInfo) -> bool:
-        """Capture named the race (``MaskFrame.room_colours``: its colours were the room's on a colour ghost
-        healed under it) in a view where one of the ghosts it healed meets the race's person box."""
-        for cid, f in zip(self.rig.ids, self.frames):
+    def _learnt_on_ghost(self, r: int, info: RaceInfo) -> bool:
+        """Capture named the race (``MaskFrame.room_colours``: its colours are the room's on what would
+        otherwise be someone's colour ghost, in its box) in a view where all its walk lies inside its
+        person box: it walked along that ghost as it appeared, never from anywhere else (someone of the
+        room's colours who walked in and fell or lay down by it did)."""
+        if info.walk_from is None or not any(f is not None and info.id in f.room_colours for f in self.frames):
+            return False
+        began = np.array([[info.walk_from[0], info.walk_from[1], self.races.position[r, 2]]])
+        for c, (cid, f) in enumerate(zip(self.rig.ids, self.frames)):
             box = info.person.get(cid)
             if f is None or box is None or info.id not in f.room_colours:
                 continue
-            if any(g[0] < box[2] and box[0] < g[2] and g[1] < box[3] and box[1] < g[3] for g in f.ghosts):
+            u, v = self.rig.project_image(c, began)[0]
+            if box[0] <= u < box[2] and box[1] <= v < box[3]:
                 return True
         return False
 
-    def _learn_colour(self, t: float, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray, alone: np.ndarray) -> None:
+    def _learn_colour(self, t: float, r: int, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray, alone: np.ndarray) -> None:
         """Learn the race's colour model once it is seen, then re-learn it every ``colour_relearn_s``
         from the views where it is ``alone`` ((C,) bool: no other race's person overlaps it there;
         where people overlap, the ROI holds both, and a model learnt there takes the other's colours,
@@ -256,14 +262,13 @@ class TrackerCore:
         rois = colour.roi(uv, seen, fit, self.rig.size)
         if info.colour is not None:
             covers = [f.race_cover[info.id] for f in self.frames if f is not None and info.id in f.race_cover]
-            learnt_room = self._learnt_on_ghost(info)
-            if learnt_room:  # its colours were the room's on a ghost healed under it: it learnt them there, and
-                # what it walked was the ghost (a race sliding over it as it appeared): no walk of anyone's
+            learnt_room = self._learnt_on_ghost(r, info)
+            if learnt_room:  # its colours are the room's on someone's ghost in its box, where all its walk was: it
+                # learnt them there, and what it walked was the ghost (sliding over it as it appeared): no one's walk
                 info.walked = info.travelled = info.sank = False
                 info.stature, info.stature_samples, info.walk_from = None, 0, None
             if (covers and float(np.median(covers)) > p.max_colour_cover) or learnt_room:
-                # the model matches much of the room (floor, wall), or what a ghost healed under the race showed
-                # (capture: the room's colours around it too): it is no person's colour
+                # the model matches much of the room (floor, wall), or the room's colours on a ghost: no person's colour
                 info.colour = None
                 info.colour_learned_at = t
                 info.colour_rejected += 1

@@ -57,7 +57,7 @@ class TrackerService(Service):
         self._latest: dict[str, tuple[float, MaskFrame]] = {}  # camera -> (arrival monotonic, frame)
         # camera -> the ghost boxes of the masks that arrived since the last step: a frame replaced
         # before a step would take its ghosts with it, and the race on them would live on; the same for
-        # the races whose colours were the room's on a ghost healed (they would keep them)
+        # the races capture named with the room's colours on a ghost (they would keep them)
         self._ghosts: dict[str, list[tuple[int, int, int, int]]] = {}
         self._room_colours: dict[str, set[int]] = {}
         self._camera_state: dict[str, str] = {}

@@ -153,9 +153,10 @@ def test_a_race_that_learnt_the_room_on_a_ghost_does_not_keep_it(seed, shirt):
     following them; a second race that walked is left on their ghost, with the sofa's colours (learnt
     there: the ghost's motion pixels show the sofa).  Those colours are on the ghost in the frame, and on
     the sofa around it: the room's, no sign of anyone.  The background holds G's colours there and the
-    frame does not: capture heals it by G's colours and names the race that had the room's colours on it
-    (``room_colours``: the tracker drops that model and its walk), and the rest of the ghost (G's legs, not
-    of G's shirt) heals as outline ghosts do: nothing is left 2 s after G went.  P, in a shirt of the sofa's
+    frame does not: capture names the race that alone keeps it from being G's ghost with the room's colours
+    (``room_colours``; the tracker drops that model and its walk, where the race walked only along the
+    ghost); then it heals by G's colours and the rest of it (G's legs, not of G's shirt) as outline
+    ghosts do: nothing is left 2 s after G went.  P, in a shirt of the sofa's
     colour, walked in and stands still before the sofa: P stays in the mask and is not named."""
     room = Room(seed=seed)
     sofa = (70, 90, 120)  # scenes.Room's sofa
@@ -197,7 +198,8 @@ def test_someone_of_the_rooms_colours_who_falls_against_a_ghost_stays_seen(seed,
     lying on the floor in front of the sofa against G's ghost (one still blob), and G then gets up and
     goes.  P's colours are the room's around the blob, as those of a race that learnt the sofa on a
     ghost are; but inside P's box the blob is P, not G's ghost (the background holds G's colours on
-    little of it): P keeps the blob, stays in the mask and is not named in ``room_colours``."""
+    little of it): P keeps the blob, stays in the mask and is not named in ``room_colours`` (nor would
+    capture heal it if P were: a naming is the tracker's to judge, by where P walked)."""
     room = Room(seed=seed)
     g = Person(x=28, y=198, lying=(76, 20))
     core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)

@@ -97,14 +97,15 @@ def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fal
     _restart_leaves_no_phantom("day-in-the-flat", 372.0, 300.0, None, seed=1, rules={"fall": {"dwell_s": 10}})
 
 
-@pytest.mark.parametrize("case", ["named on its ghost", "not named", "named, no ghost", "named, the ghost elsewhere"])
-def test_a_race_whose_colours_were_the_room_on_a_healed_ghost_loses_them_and_its_walk(case):
-    """Capture names the races whose colours were the room's on a colour ghost it healed under them
-    (``MaskFrame.room_colours``): such a race learnt them on the ghost, and what it walked was the
-    ghost as it appeared.  It loses its model and its walk (capture then heals outline ghosts under it,
-    and it dies with the ghost as any race that went nowhere).  Believed only with a healed ghost that
-    meets the race's person box in that view: a race not named, or named with no such ghost (a
-    malformed or forged message), keeps both."""
+@pytest.mark.parametrize("case", ["named, walked only there", "not named", "named, walked in from elsewhere", "named, no walk"])
+def test_a_race_with_the_rooms_colours_on_a_ghost_it_walked_along_loses_them_and_its_walk(case):
+    """Capture names the races whose colours are the room's on what would otherwise be someone's colour
+    ghost in their box (``MaskFrame.room_colours``).  One whose whole walk lies inside its person box in
+    that view learnt them on the ghost and walked along it as it appeared: it loses its model and its
+    walk (no longer travelled, capture's colour ghosts no longer spare the blob for it; no longer walked,
+    outline ghosts heal under it; it dies with the ghost as any race that went nowhere).  A race not
+    named, one that walked in from elsewhere (someone of the room's colours who lay down or fell by the
+    ghost), or one with no walk measured keeps both."""
     from services.common.schema import ColourModel
 
     tracker = _tracker()
@@ -116,13 +117,14 @@ def test_a_race_whose_colours_were_the_room_on_a_healed_ghost_loses_them_and_its
     assert info.person
     info.walked = info.travelled = True
     info.stature, info.stature_samples = 1.1, 12
+    info.walk_from = {"named, walked only there": point[:2] + 0.1, "not named": point[:2] + 0.1,
+                      "named, walked in from elsewhere": np.array([4.0, 0.5]), "named, no walk": None}[case]
     info.colour, info.colour_learned_at = ColourModel(info.id, [(40, 60, 40, 150, 0, 140)]), 0.9
-    frames = _frames(tracker, np.array([0.3, 0.3, 0.8]) if case.endswith("elsewhere") else point,
-                     [] if case.endswith("no ghost") else [0], moving_in=cams, moving_at=[point])
+    frames = _frames(tracker, point, [], moving_in=cams)
     first = tracker.rig.ids[0]
     frames[first] = dataclasses.replace(frames[first], room_colours=[] if case == "not named" else [info.id])
     tracker.step(1.0, frames)
-    named = case == "named on its ghost"
+    named = case == "named, walked only there"
     assert (info.colour is None) == named and info.colour_rejected == int(named)
     assert (info.walked, info.travelled, info.stature_samples > 0) == ((False,) * 3 if named else (True,) * 3)
     models = {m.race: m for m in tracker.colour_models()}
@@ -133,9 +135,10 @@ def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_t
     """lie-sofa-high from 20 s: the system starts while ivan lies still on the sofa (the first background
     holds him).  At 45.6 s he sits up, stands and walks off; a race born on the ghost of where he lay
     learnt the sofa's colours there and slid along it as fast as a walk, and shielded the ghost: it was
-    published on the sofa to the end of the scene.  Capture heals the ghost by ivan's colours and names
-    that race (its colours are the sofa's around it), which loses its model and walk and dies: from 3 s
-    after he has left the sofa, one track, on him, and no fall alarm."""
+    published on the sofa to the end of the scene.  Capture names that race (its colours are the sofa's
+    around the ghost, where the background holds ivan's), which walked only along the ghost: it loses its
+    model and walk, the ghost heals and the race dies with it: from 3 s after he has left the sofa, one
+    track, on him, and no fall alarm."""
     run = run_scenario("lie-sofa-high", 55.0, alarms=True, start_s=20.0, warmup_s=22.0, seed=0)
     assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
     after = [(tracks, truth) for t, tracks, truth in run.steps if t >= 51.0]
