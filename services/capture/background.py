@@ -91,6 +91,7 @@ class Motion:
     image: np.ndarray | None = None  # the frame as compared with the background (scaled to its light: follow_light)
     ghosts: list[tuple[int, int, int, int]] | None = None  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
     room_colours: list[int] | None = None  # indices into ``colours`` of the races whose colours are the room's on what would be a colour ghost
+    walkers_named: list[int] | None = None  # indices into ``walkers`` of those whose colours are the room's on an outline ghost they keep
 
 
 class MotionDetector(ABC):
@@ -98,14 +99,17 @@ class MotionDetector(ABC):
 
     @abstractmethod
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
-              settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
+              settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None,
+              walkers: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
         """image: (H, W, 3) BGR or (H, W) grey uint8; t: seconds; protect: (H, W) bool pixels kept
         out of background updates; tracked: (H, W) bool where tracked people are (their ROIs),
         kept out of start-up ghost healing; settled: (H, W) bool where tracked people who have
         walked are, and nothing says their race is on a ghost (no outline ghost or ghost rest there,
         whatever its outline: their races are people); colours: per
         race that walked somewhere (``ColourModel.travelled``), its HSV boxes and (H, W) bool where it is (a still blob away from
-        them that the background holds their colours in, and the frame does not, is their ghost).
+        them that the background holds their colours in, and the frame does not, is their ghost); walkers: the same
+        of each race that walked (``settled`` comes from their boxes), to name those that keep an outline ghost
+        with the room's colours (``Motion.walkers_named``).
 
         Masks inside are uint8 0/1 so that the result can be viewed as bool without a copy.
         """
@@ -118,6 +122,9 @@ class MotionDetector(ABC):
     def room_image(self) -> np.ndarray | None:
         """What the model holds of the room, uint8 like the frames; None: a detector that holds no image."""
         return None
+
+    def look_again(self) -> None:
+        """Look for ghosts on the next frame rather than at the next periodic check: the tracker answered a naming."""
 
 
 class PaperBackground(MotionDetector):
@@ -149,6 +156,7 @@ class PaperBackground(MotionDetector):
         self._healed: list[tuple[int, int, int, int]] = []  # boxes of the ghost blobs healed in this frame
         self._ghost_at: np.ndarray | None = None  # (H, W) float64: when each pixel was last healed as a ghost (ghost_rest_s)
         self._room_colours: list[int] = []  # the races (indices into ``colours``) named in this frame (``_colour_ghosts``)
+        self._walkers_named: list[int] = []  # ... and those (indices into ``walkers``) named by ``_name_walkers``
 
     @property
     def room_image(self) -> np.ndarray | None:
@@ -299,8 +307,9 @@ class PaperBackground(MotionDetector):
         return abs(now - before) > self.p.lighting_gain_change * max(before, now, 16.0)
 
     def apply(self, image: np.ndarray, t: float, protect: np.ndarray | None = None, tracked: np.ndarray | None = None,
-              settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
-        self._healed, self._room_colours = [], []
+              settled: np.ndarray | None = None, colours: list[tuple[list[Box], np.ndarray | None]] | None = None,
+              walkers: list[tuple[list[Box], np.ndarray | None]] | None = None) -> Motion:
+        self._healed, self._room_colours, self._walkers_named = [], [], []
         if self.background is None or self.background.shape != image.shape:
             self._relearn(image, t)
             return Motion(np.zeros(image.shape[:2], bool))
@@ -337,11 +346,14 @@ class PaperBackground(MotionDetector):
               or self._absorbed is not None or (colours and self.p.colour_ghost_ratio > 0)) and t >= self._next_ghost_check:
             self._next_ghost_check = t + 0.5
             changed = self._restore_absorbed(image, t)
-            if self._absorb_ghosts(image, t, mask, protect, tracked, settled, colours) or changed:
+            if self._absorb_ghosts(image, t, mask, protect, tracked, settled, colours, walkers) or changed:
                 mask = cv2.bitwise_and(mask, self._moving(image, self.background))
         self.previous = image
         return Motion(mask.view(bool), updated=updated, image=image, ghosts=self._healed or None,
-                      room_colours=self._room_colours or None)
+                      room_colours=self._room_colours or None, walkers_named=self._walkers_named or None)
+
+    def look_again(self) -> None:
+        self._next_ghost_check = -np.inf
 
     def _lighting_change(self, image: np.ndarray, t: float) -> Motion:
         self.lighting_changes += 1
@@ -393,7 +405,8 @@ class PaperBackground(MotionDetector):
 
     def _absorb_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray, protect: np.ndarray | None,
                        tracked: np.ndarray | None = None, settled: np.ndarray | None = None,
-                       colours: list[tuple[list[Box], np.ndarray | None]] | None = None) -> bool:
+                       colours: list[tuple[list[Box], np.ndarray | None]] | None = None,
+                       walkers: list[tuple[list[Box], np.ndarray | None]] | None = None) -> bool:
         """Absorb the motion pixels that have not differed from the previous frame for ``ghost_s``
         (except protected pixels).  Per pixel, not per blob: a ghost touching a person who walks
         past heals all the same, and every pixel of a walking person changes within a second."""
@@ -413,11 +426,14 @@ class PaperBackground(MotionDetector):
                 self._learned_ghosts = None
         if protect is not None:
             still &= ~np.asarray(protect, dtype=bool)
-        ghosts = self._outline_ghosts(image, t, mask)
+        outline = self._outline_ghosts(image, t, mask)
         rests = self._ghost_rests(image, t, mask)
-        ghosts |= rests
+        ghosts = outline | rests
         if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
-            ghosts &= ~np.asarray(settled, dtype=bool)
+            settled = np.asarray(settled, dtype=bool)
+            if walkers and image.ndim == 3 and (outline & settled).any():
+                self._walkers_named = self._name_walkers(image, mask, outline, settled, walkers)
+            ghosts &= ~settled
         ghosts |= self._colour_ghosts(image, t, mask, colours)
         if not (still.any() or ghosts.any()):
             return False
@@ -534,27 +550,17 @@ class PaperBackground(MotionDetector):
         n, labels = cv2.connectedComponents(still, connectivity=8)
         if n <= 1:
             return np.zeros(mask.shape, bool)
-        bg_hsv, frame_hsv = to_hsv(self.background), to_hsv(image)
-        # float32 holds every label exactly (uint16 would wrap past 65535 blobs at a large resolution)
-        ring = cv2.dilate(labels.astype(np.float32), _KERNEL, iterations=COLOUR_RING_PX).astype(np.int32)
-        ring[mask.view(bool)] = 0  # the room around each blob, not what moves nor other blobs
-        area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
-        around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
+        bg_hsv = to_hsv(self.background)
+        ring, area, around = _rings(labels, n, mask)
+        on, around_, here, shown_px = _race_shares(labels, n, ring, area, around, to_hsv(image), colours)
         K = len(colours)  # at most max_races models
-        on, around_, held = (np.zeros((K, n)) for _ in range(3))
-        here = np.zeros((K, n), bool)  # it is in their box (half of it) or shows their colours there
+        held = np.zeros((K, n))
         held_px = []  # where the background holds each one's colours
         in_frame = np.zeros(mask.shape, bool)  # where the frame shows any of them
         for k, (boxes, where) in enumerate(colours):
-            matches = apply_boxes(frame_hsv, boxes)
-            in_frame |= matches
+            in_frame |= shown_px[k]
             held_px.append(apply_boxes(bg_hsv, boxes))
-            on[k] = np.bincount(labels[matches], minlength=n) / area
-            around_[k] = np.bincount(ring[matches], minlength=n) / around
             held[k] = np.bincount(labels[held_px[k]], minlength=n) / area
-            if where is not None:
-                here[k] = ((np.bincount(labels[where], minlength=n) / area >= COLOUR_GHOST_MAX_INSIDE)
-                           | (np.bincount(labels[matches & where], minlength=n) >= GHOST_MIN_OUTLINE_PX))
         shown = np.maximum(on, around_)
         # the rule that heals: a blob none of them is on, whose background holds someone's colours more than
         # the frame and the room around it show anyone's (every model, the room's too)
@@ -564,7 +570,7 @@ class PaperBackground(MotionDetector):
         wins[0] = False
         # and the races that alone keep a blob from being R's ghost with colours that are the room's around it,
         # their box holding R's ghost: named, not overruled (the tracker judges by where they walked)
-        room = (around_ >= self.p.colour_ghost_share) & (around_ * 2 >= on)  # their colours are the room's around it
+        room = self._rooms(on, around_)  # their colours are the room's around it
         others = np.where(room, 0.0, shown).max(axis=0)  # what the frame shows of anyone's colours but the room's
         ghost_of = (held >= self.p.colour_ghost_share) & (held >= self.p.colour_ghost_ratio * np.maximum(shown, others)) & ~here
         on_ghost = np.zeros((K, n), bool)
@@ -578,6 +584,35 @@ class PaperBackground(MotionDetector):
         only[0] = False
         self._room_colours = np.flatnonzero((here & room & on_ghost & (on >= self.p.colour_ghost_share) & only).any(axis=1)).tolist()
         return wins[labels]
+
+    def _rooms(self, on: np.ndarray, around: np.ndarray) -> np.ndarray:
+        """(K, n) bool: the races whose colours are the room's around each blob: they show on
+        ``colour_ghost_share`` of its ring of room, and there at least half as much as on the blob."""
+        return (around >= self.p.colour_ghost_share) & (around * 2 >= on)
+
+    def _name_walkers(self, image: np.ndarray, mask: np.ndarray, outline: np.ndarray, settled: np.ndarray,
+                      walkers: list[tuple[list[Box], np.ndarray | None]]) -> list[int]:
+        """The races that walked (indices into ``walkers``) named for keeping an outline ghost with the room's colours.
+
+        An outline ghost (``_outline_ghosts``) that reaches into where someone who walked is (``settled``) does
+        not heal: a still person's blob may end inside them where their clothes match the room.  Where a race
+        that walked is on such a blob (``_race_shares``: ``here``) with colours that show on
+        ``colour_ghost_share`` of it and are the room's around it (``_rooms``), nothing in the frame tells it
+        from the room: a race born on a ghost as it appeared learnt the room there (the sofa where someone
+        lay), and sliding along the ghost as it grew counted as a walk.  It is named, nothing heals for it
+        here; the tracker judges by where it walked (all of its walk inside its box in a naming view: the
+        ghost's; someone who walked in from elsewhere is not believed) and, where it believes it, drops
+        the walk, and the ghost heals at the next check."""
+        n, labels = cv2.connectedComponents(outline.view(np.uint8), connectivity=8)
+        if n <= 1:
+            return []
+        touches = np.zeros(n, bool)
+        touches[np.unique(labels[outline & settled])] = True
+        touches[0] = False
+        ring, area, around = _rings(labels, n, mask)
+        on, around_, here, _ = _race_shares(labels, n, ring, area, around, to_hsv(image), walkers)
+        named = here & self._rooms(on, around_) & (on >= self.p.colour_ghost_share) & touches
+        return np.flatnonzero(named.any(axis=1)).tolist()
 
     def _restore_absorbed(self, image: np.ndarray, t: float) -> bool:
         """Absorbed pixels whose earlier background shows again, unchanged for the ghost time, get it back.
@@ -673,6 +708,38 @@ def _outline_wins(blobs: np.ndarray, image: np.ndarray, other: np.ndarray, ratio
     wins = (counts >= GHOST_MIN_OUTLINE_PX) & (in_image > ratio * in_other)
     wins[0] = False
     return wins[labels]
+
+
+def _rings(labels: np.ndarray, n: int, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The room around each of the ``n`` labelled blobs: (H, W) int32 labels of a ``COLOUR_RING_PX`` ring
+    of each (not what moves, nor other blobs), and each blob's and ring's area (at least 1)."""
+    # float32 holds every label exactly (uint16 would wrap past 65535 blobs at a large resolution)
+    ring = cv2.dilate(labels.astype(np.float32), _KERNEL, iterations=COLOUR_RING_PX).astype(np.int32)
+    ring[mask.view(bool)] = 0
+    area = np.maximum(np.bincount(labels.ravel(), minlength=n), 1).astype(float)
+    around = np.maximum(np.bincount(ring.ravel(), minlength=n), 1).astype(float)
+    return ring, area, around
+
+
+def _race_shares(labels: np.ndarray, n: int, ring: np.ndarray, area: np.ndarray, around: np.ndarray, frame_hsv: np.ndarray,
+                 races: list[tuple[list[Box], np.ndarray | None]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
+    """Per race (its HSV boxes, where it is) and blob: the share of the blob (``on``) and of its ring of
+    room (``around``) the frame shows the race's colours on, whether the blob is ``here`` (half of it in
+    the race's box, or ``GHOST_MIN_OUTLINE_PX`` of its colours showing on it there), and per race the
+    (H, W) bool pixels that show its colours."""
+    K = len(races)
+    on, around_ = np.zeros((K, n)), np.zeros((K, n))
+    here = np.zeros((K, n), bool)
+    shown = []
+    for k, (boxes, where) in enumerate(races):
+        matches = apply_boxes(frame_hsv, boxes)
+        shown.append(matches)
+        on[k] = np.bincount(labels[matches], minlength=n) / area
+        around_[k] = np.bincount(ring[matches], minlength=n) / around
+        if where is not None:
+            here[k] = ((np.bincount(labels[where], minlength=n) / area >= COLOUR_GHOST_MAX_INSIDE)
+                       | (np.bincount(labels[matches & where], minlength=n) >= GHOST_MIN_OUTLINE_PX))
+    return on, around_, here, shown
 
 
 def _edges(image: np.ndarray) -> np.ndarray:

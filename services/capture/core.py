@@ -63,6 +63,9 @@ class CaptureCore:
         self._settled: np.ndarray | None = None  # ... those of the races that have walked (people, not ghosts)
         self._went: list | None = None  # the HSV boxes of the races that walked somewhere (travelled), and where they are ...
         self._went_ids: list[int] = []  # ... and their races
+        self._walkers: list | None = None  # the same of the races that walked (settled comes from their boxes) ...
+        self._walker_ids: list[int] = []  # ... and their races
+        self._asked: set[int] = set()  # the races named in the last masks (``room_colours``), until the tracker answers
         self.learning_since: float | None = None  # since when (the background model's time) its background is being learnt, None: learnt ...
         self._learnt_at: float | None = None  # ... and since when it has been learnt again (learn_steady_s)
         self._learning_t: float | None = None  # the background model's time of the last frame it learnt from
@@ -139,17 +142,21 @@ class CaptureCore:
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
         steady = t if steady is None else steady
         motion = self.motion.apply(grey if bgr is None else bgr, steady, self._protect if self.params.protect_tracked else None,
-                                   self._tracked if self.params.protect_tracked else None, self._settled, self._went)
+                                   self._tracked if self.params.protect_tracked else None, self._settled, self._went,
+                                   self._walkers)
         self._learning(motion, steady)
         went, self._went_ids = self._went_ids, []
+        walkers, self._walker_ids = self._walker_ids, []
         if bgr is not None and motion.image is not None and motion.image.ndim == 3:
             bgr = motion.image  # its colours under the background's light (follow_light)
         cols, rows = self.params.hist_grid
         out = MaskFrame(self.camera, t, seq, motion.mask, np.zeros((rows, cols, HIST_LEN), np.uint16),
                         greyscale=greyscale, lighting_change=motion.lighting_change, settling=motion.settling,
                         ghosts=list(motion.ghosts or []),
-                        room_colours=sorted({went[k] for k in motion.room_colours or [] if 0 <= k < len(went)}))
-        self._protect = self._tracked = self._settled = self._went = None
+                        room_colours=sorted({went[k] for k in motion.room_colours or [] if 0 <= k < len(went)}
+                                            | {walkers[k] for k in motion.walkers_named or [] if 0 <= k < len(walkers)}))
+        self._protect = self._tracked = self._settled = self._went = self._walkers = None
+        self._asked |= set(out.room_colours)
         if greyscale:
             self._ghost_guards(models, motion.mask, out, greyscale)
             return out
@@ -180,6 +187,12 @@ class CaptureCore:
         before a sofa of their shirt's) shows little of them there too.  The races the detector names (their
         colours the room's on what would otherwise be someone's colour ghost in their box) go out with the
         masks (``MaskFrame.room_colours``), for the tracker to judge."""
+        if self._asked:  # the tracker answers a naming by dropping the race's colours and walk (or the race): ghosts are
+            # looked for again on the next frame, not up to 0.5 s later
+            keeps = {m.race for m in models or [] if not m.still and m.boxes}
+            if self._asked - keeps:
+                self.motion.look_again()
+                self._asked &= keeps
         if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
             went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
             self._went = [(m.boxes, self._tracked_area([m], mask.shape)) for m in went] or None
@@ -192,6 +205,10 @@ class CaptureCore:
             unseen = [m for m in walked if not greyscale and not self._seen(m, mask, out)]
             ids = {m.race for m in unseen}
             self._settled = self._tracked_area([m for m in walked if m.race not in ids], mask.shape)
+            if not greyscale and self.params.colour_ghost_ratio > 0:  # to name those that keep an outline ghost with the room's colours
+                named = [m for m in walked if m.race not in ids and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
+                self._walkers = [(m.boxes, self._tracked_area([m], mask.shape)) for m in named] or None
+                self._walker_ids = [m.race for m in named]
             if unseen:  # what in their boxes shows their colours may be them still (a fallen person beside a ghost)
                 kept = self._showing(unseen, mask, out)
                 if kept is not None:

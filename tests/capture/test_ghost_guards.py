@@ -45,14 +45,26 @@ def test_a_race_left_on_the_ghost_of_someone_who_went_does_not_keep_it(seen_shar
     assert (late < 0.02) if seen_share > 0 else (late > 0.3), late
 
 
+def _on_the_sofa(seed: int, shirt: tuple[int, int, int]):
+    """G, in ``shirt``, lies on the sofa of a room of ``seed`` through start-up and leaves at ``leave``; P, in a
+    shirt of the sofa's colour, will stand still before it: the room, the sofa's colour, G, P, a capture core,
+    G's ghost's pixels and box, and ``leave``."""
+    room = Room(seed=seed)
+    sofa = (70, 90, 120)  # scenes.Room's sofa
+    g = Person(x=28, y=198, shirt=shirt, lying=(76, 20))
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)
+    ghost_px = room.render([g])[1] > 0
+    return room, sofa, g, Person(x=180, y=215, shirt=sofa), core, ghost_px, box_of(ghost_px), int(4 * FPS)
+
+
 class Recording(PaperBackground):
     """The paper's background, noting where capture said the people who walked are (``settled``)."""
 
     settled = None
 
-    def apply(self, image, t, protect=None, tracked=None, settled=None, colours=None):
+    def apply(self, image, t, protect=None, tracked=None, settled=None, colours=None, walkers=None):
         self.settled = settled
-        return super().apply(image, t, protect, tracked, settled, colours)
+        return super().apply(image, t, protect, tracked, settled, colours, walkers)
 
 
 @pytest.mark.parametrize("case", ["her colours", "someone else's", "a shirt of the sofa's colour", "the sofa's colours",
@@ -158,14 +170,7 @@ def test_a_race_that_learnt_the_room_on_a_ghost_does_not_keep_it(seed, shirt):
     ghost); then it heals by G's colours and the rest of it (G's legs, not of G's shirt) as outline
     ghosts do: nothing is left 2 s after G went.  P, in a shirt of the sofa's
     colour, walked in and stands still before the sofa: P stays in the mask and is not named."""
-    room = Room(seed=seed)
-    sofa = (70, 90, 120)  # scenes.Room's sofa
-    g = Person(x=28, y=198, shirt=shirt, lying=(76, 20))
-    p_at = Person(x=180, y=215, shirt=sofa)
-    core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)
-    ghost_px = room.render([g])[1] > 0
-    ghost_box = box_of(ghost_px)
-    leave = int(4 * FPS)
+    room, sofa, g, p_at, core, ghost_px, ghost_box, leave = _on_the_sofa(seed, shirt)
     cover, named, p_cover = {}, set(), {}
     for i in range(leave + int(4 * FPS)):
         people = [Person(x=180, y=215, shirt=sofa) if i >= leave - 30 else Person(x=330 - 5 * i, y=215, shirt=sofa)]
@@ -224,3 +229,38 @@ def test_someone_of_the_rooms_colours_who_falls_against_a_ghost_stays_seen(seed,
     assert not named
     before = cover[leave - 1]  # lying still, before G goes
     assert before > 0.5 and min(cover[i] for i in range(leave, leave + int(5 * FPS))) >= before - 0.02, cover
+
+
+@pytest.mark.parametrize("shirt", [(200, 60, 40), (40, 50, 190)])  # blue, red
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_race_that_walked_along_a_ghost_with_the_rooms_colours_is_named_by_its_outline(seed, shirt):
+    """G lies on the sofa through start-up and gets up and goes; their own race has no colours yet (its first
+    model was dropped: colour ghosts cannot tell G's ghost).  A race that walked (sliding along the ghost as it
+    appeared) is on the ghost with the sofa's colours.  The ghost's outline is an edge of the background, not
+    of the frame: an outline ghost, kept only by that race's box, where nothing tells the race from the room:
+    capture names it (``room_colours``, by the outline) and heals nothing for it; once the tracker has dropped
+    its walk (emulated: its model turns still, two frames later, as the tracker's answer comes back), the ghost
+    is looked for again at once and heals on the next frame, not at the next periodic check.  P, in a shirt of
+    the sofa's colour, walked in and stands still before the sofa, and is not named."""
+    room, sofa, g, p_at, core, ghost_px, ghost_box, leave = _on_the_sofa(seed, shirt)
+    cover, named_at, answered = {}, None, None
+    for i in range(leave + int(4 * FPS)):
+        people = [p_at if i >= leave - 30 else Person(x=330 - 5 * i, y=215, shirt=sofa)]
+        people.append(g if i < leave else Person(x=min(300, 70 + 8 * (i - leave)), y=215, shirt=shirt))
+        img, labels = room.render(people)
+        models = None
+        if i > leave + 3:
+            dropped = answered is not None and i >= answered
+            on_ghost = ColourModel(2, [] if dropped else shirt_boxes(Person(0, 0, shirt=sofa)), {"cam": ghost_box}, {"cam": ghost_box},
+                                   still=dropped, travelled=False)
+            models = [ColourModel(1, [], {}, {"cam": box_of(labels == 2)}, still=False, travelled=True),
+                      walked(3, p_at, box_of(labels == 1)), on_ghost]
+        m = core.process(img, i / FPS, i, models)
+        if m.room_colours and named_at is None:
+            assert m.room_colours == [2]
+            named_at, answered = i, i + 2
+        cover[i] = (m.motion & ghost_px & (labels == 0)).mean() / ghost_px.mean()
+    assert cover[leave + 8] > 0.3  # G went: their ghost shows
+    assert named_at is not None and named_at <= leave + int(2 * FPS)
+    assert cover[named_at] > 0.1  # nothing healed for the named race
+    assert max(cover[i] for i in range(answered + 1, leave + int(4 * FPS))) < 0.02, (named_at, cover)

@@ -131,17 +131,20 @@ def test_a_race_with_the_rooms_colours_on_a_ghost_it_walked_along_loses_them_and
     assert models[info.id].still == named and models[info.id].travelled != named
 
 
-def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_they_go():
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_they_go(seed):
     """lie-sofa-high from 20 s: the system starts while ivan lies still on the sofa (the first background
     holds him).  At 45.6 s he sits up, stands and walks off; a race born on the ghost of where he lay
     learnt the sofa's colours there and slid along it as fast as a walk, and shielded the ghost: it was
-    published on the sofa to the end of the scene.  Capture names that race (its colours are the sofa's
-    around the ghost, where the background holds ivan's), which walked only along the ghost: it loses its
-    model and walk, the ghost heals and the race dies with it: from 3 s after he has left the sofa, one
-    track, on him, and no fall alarm."""
-    run = run_scenario("lie-sofa-high", 55.0, alarms=True, start_s=20.0, warmup_s=22.0, seed=0)
+    published on the sofa to the end of the scene.  Capture names that race (its colours are the room's
+    on an outline ghost only its box keeps), which walked only along the ghost: it loses its model and
+    walk, capture looks again at once, the ghost heals and the race dies with it: from 1.2 s after he
+    stood up, one track, on him, and no fall alarm (waiting for ivan's own race to travel and learn his
+    colours, for a colour ghost, took until 2.7 s after)."""
+    run = run_scenario("lie-sofa-high", 55.0, alarms=True, start_s=20.0, warmup_s=22.0, seed=seed)
     assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
-    after = [(tracks, truth) for t, tracks, truth in run.steps if t >= 51.0]
+    stood = min(t for t, _, truth in run.steps if t > 45.0 and truth[0]["posture"] == "standing")
+    after = [(tracks, truth) for t, tracks, truth in run.steps if t >= stood + 1.2]
     assert after
     for tracks, truth in after:
         assert len(tracks) == 1
