@@ -582,7 +582,8 @@ class PaperBackground(MotionDetector):
                     on_ghost[x] |= ghost_of[r] & (np.bincount(labels[held_px[r] & where], minlength=n) / inside >= self.p.colour_ghost_share)
         only = ghost_of.any(axis=0) & ~(here & ~(room & on_ghost)).any(axis=0) & ~wins & (area >= GHOST_MIN_OUTLINE_PX)
         only[0] = False
-        self._room_colours = np.flatnonzero((here & room & on_ghost & (on >= self.p.colour_ghost_share) & only).any(axis=1)).tolist()
+        if self.p.colour_ghost_share > 0:  # a share of 0 would name races whatever their colours
+            self._room_colours = np.flatnonzero((here & room & on_ghost & (on >= self.p.colour_ghost_share) & only).any(axis=1)).tolist()
         return wins[labels]
 
     def _rooms(self, on: np.ndarray, around: np.ndarray) -> np.ndarray:
@@ -600,9 +601,12 @@ class PaperBackground(MotionDetector):
         ``colour_ghost_share`` of it and are the room's around it (``_rooms``), nothing in the frame tells it
         from the room: a race born on a ghost as it appeared learnt the room there (the sofa where someone
         lay), and sliding along the ghost as it grew counted as a walk.  It is named, nothing heals for it
-        here; the tracker judges by where it walked (all of its walk inside its box in a naming view: the
-        ghost's; someone who walked in from elsewhere is not believed) and, where it believes it, drops
-        the walk, and the ghost heals at the next check."""
+        here; the tracker judges by where it walked (everywhere it has been since its walk began inside its
+        box in two naming views: the ghost's; someone who walked in from elsewhere, or who lies on the floor,
+        is not believed) and, where it believes it, drops the walk, and the ghost heals when capture looks
+        again (the next frame once that answer is back)."""
+        if self.p.colour_ghost_share <= 0:  # a share of 0 would name any race that walked, whatever its colours
+            return []
         n, labels = cv2.connectedComponents(outline.view(np.uint8), connectivity=8)
         if n <= 1:
             return []

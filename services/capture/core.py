@@ -142,8 +142,8 @@ class CaptureCore:
         greyscale = bgr is None or not self.colour or self._is_grey(bgr)
         steady = t if steady is None else steady
         motion = self.motion.apply(grey if bgr is None else bgr, steady, self._protect if self.params.protect_tracked else None,
-                                   self._tracked if self.params.protect_tracked else None, self._settled, self._went,
-                                   self._walkers)
+                                   self._tracked if self.params.protect_tracked else None, self._settled,
+                                   None if greyscale else self._went, None if greyscale else self._walkers)
         self._learning(motion, steady)
         went, self._went_ids = self._went_ids, []
         walkers, self._walker_ids = self._walker_ids, []

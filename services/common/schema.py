@@ -154,7 +154,7 @@ class MaskFrame:
     lighting_change: bool = False
     settling: bool = False  # capture is (re)learning its background: the motion mask is empty, not "nobody moves"
     ghosts: list[tuple[int, int, int, int]] = field(default_factory=list)  # x0, y0, x1, y1 of the blobs healed as ghosts in this frame
-    room_colours: list[int] = field(default_factory=list)  # races whose colours are the room's on what would otherwise be a colour ghost
+    room_colours: list[int] = field(default_factory=list)  # races whose colours are the room's on what would otherwise be a colour or outline ghost
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -184,7 +184,7 @@ class Masks(Message):
     lighting_change: bool = False
     settling: bool = False
     ghosts: list[list[int]] = field(default_factory=list)  # x0, y0, x1, y1 of each blob healed as a ghost (what was no one)
-    room_colours: list[int] = field(default_factory=list)  # races whose colours are the room's on what would otherwise be a colour ghost
+    room_colours: list[int] = field(default_factory=list)  # races whose colours are the room's on what would otherwise be a colour or outline ghost
     RANGES: ClassVar[dict[str, tuple[float, float]]] = {
         "width": (1, 4096), "height": (1, 4096), "grid": (1, 256), "hist_cells": (0, 65535), "races": (0, 2**31),
         "race_hist": (0, 2**32), "race_cover": (0.0, 1.0), "ghosts": (0, 4096), "room_colours": (0, 2**31)}

@@ -237,6 +237,10 @@ class BodyModel:
                 info.sank = info.sank or (before is not None and dt > 0 and before - info.top > p.walk_top_speed * dt)
                 if info.walk_from is None:
                     info.walk_from = races.position[r, :2].copy()
+            if info.walk_from is not None:  # where it has been since: a naming is judged by all of it
+                xy = races.position[r, :2]
+                lo, hi = (info.walk_from, info.walk_from) if info.walk_box is None else (info.walk_box[:2], info.walk_box[2:])
+                info.walk_box = np.concatenate([np.minimum(lo, xy), np.maximum(hi, xy)])
             if info.walked and not info.travelled and info.walk_from is not None:  # walked by a merge: travelled came with it
                 # a walk goes somewhere: a race converging on a still blob (a ghost) moves fast at birth, but not far
                 step = races.position[r, :2] - info.walk_from

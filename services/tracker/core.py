@@ -238,20 +238,27 @@ class TrackerCore:
 
     def _learnt_on_ghost(self, r: int, info: RaceInfo) -> bool:
         """Capture named the race (``MaskFrame.room_colours``: its colours are the room's on what would
-        otherwise be someone's colour ghost, in its box) in a view where all its walk lies inside its
-        person box: it walked along that ghost as it appeared, never from anywhere else (someone of the
-        room's colours who walked in and fell or lay down by it did)."""
-        if info.walk_from is None or not any(f is not None and info.id in f.room_colours for f in self.frames):
+        otherwise be someone's colour ghost, or on an outline ghost that only its box keeps) in at least
+        ``min_views`` views (of those online), and in every view that named it everywhere it has been since
+        its walk began (``walk_box``, at its height now) lies inside its person box: it walked along that
+        ghost as it appeared, never from anywhere else (someone of the room's colours who walked in and fell
+        or lay down by it did; one view alone cannot tell a walk along its line of sight, two can).  Never a race
+        on a body lying down (the lying probe finds one under it): someone who fell is kept, whatever capture says."""
+        if info.walk_box is None or info.body is not None:
             return False
-        began = np.array([[info.walk_from[0], info.walk_from[1], self.races.position[r, 2]]])
-        for c, (cid, f) in enumerate(zip(self.rig.ids, self.frames)):
+        named = [(c, cid) for c, (cid, f) in enumerate(zip(self.rig.ids, self.frames))
+                 if f is not None and info.id in f.room_colours]
+        if len(named) < max(1, min(self.p.min_views, int(self.fitness.active.sum()))):
+            return False
+        x0, y0, x1, y1 = info.walk_box
+        z = self.races.position[r, 2]
+        corners = np.array([[x0, y0, z], [x1, y0, z], [x0, y1, z], [x1, y1, z]])
+        for c, cid in named:
             box = info.person.get(cid)
-            if f is None or box is None or info.id not in f.room_colours:
-                continue
-            u, v = self.rig.project_image(c, began)[0]
-            if box[0] <= u < box[2] and box[1] <= v < box[3]:
-                return True
-        return False
+            uv = self.rig.project_image(c, corners)
+            if box is None or not bool(((uv[:, 0] >= box[0]) & (uv[:, 0] < box[2]) & (uv[:, 1] >= box[1]) & (uv[:, 1] < box[3])).all()):
+                return False
+        return True
 
     def _learn_colour(self, t: float, r: int, info: RaceInfo, uv: np.ndarray, seen: np.ndarray, fit: np.ndarray, alone: np.ndarray) -> None:
         """Learn the race's colour model once it is seen, then re-learn it every ``colour_relearn_s``
@@ -266,7 +273,7 @@ class TrackerCore:
             if learnt_room:  # its colours are the room's on someone's ghost in its box, where all its walk was: it
                 # learnt them there, and what it walked was the ghost (sliding over it as it appeared): no one's walk
                 info.walked = info.travelled = info.sank = False
-                info.stature, info.stature_samples, info.walk_from = None, 0, None
+                info.stature, info.stature_samples, info.walk_from, info.walk_box = None, 0, None, None
             if (covers and float(np.median(covers)) > p.max_colour_cover) or learnt_room:
                 # the model matches much of the room (floor, wall), or the room's colours on a ghost: no person's colour
                 info.colour = None

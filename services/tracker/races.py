@@ -56,6 +56,7 @@ class RaceInfo:
     sank: bool = False  # a stature sample came while the top sank (body.walk_top_speed): a sit-down, not a walk
     rising_t: float = -np.inf  # when the top last rose faster than body.walk_top_speed (getting up)
     walk_from: np.ndarray | None = None  # x-y of the race at its first stature sample (where its walk is measured from)
+    walk_box: np.ndarray | None = None  # x0, y0, x1, y1 on the floor of everywhere the race has been since walk_from
     ghost_seen: dict[int, float] = field(default_factory=dict)  # camera index -> when capture last healed a ghost blob under the race
     moved_t: np.ndarray | None = None  # (C,) when each camera last had motion at the race's position
 

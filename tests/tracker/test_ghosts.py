@@ -97,15 +97,20 @@ def test_someone_who_stood_at_a_counter_through_a_restart_leaves_no_ghost_to_fal
     _restart_leaves_no_phantom("day-in-the-flat", 372.0, 300.0, None, seed=1, rules={"fall": {"dwell_s": 10}})
 
 
-@pytest.mark.parametrize("case", ["named, walked only there", "not named", "named, walked in from elsewhere", "named, no walk"])
+@pytest.mark.parametrize("case", ["named, walked only there", "not named", "named, walked in from elsewhere", "named, no walk",
+                                  "named in one view only", "named, walked in along one view's line of sight",
+                                  "named, walked only there, lying"])
 def test_a_race_with_the_rooms_colours_on_a_ghost_it_walked_along_loses_them_and_its_walk(case):
     """Capture names the races whose colours are the room's on what would otherwise be someone's colour
-    ghost in their box (``MaskFrame.room_colours``).  One whose whole walk lies inside its person box in
-    that view learnt them on the ghost and walked along it as it appeared: it loses its model and its
+    ghost in their box, or on an outline ghost only their box keeps (``MaskFrame.room_colours``).  One
+    named in two views, in each of which everywhere it has been since its walk began lies inside its
+    person box, learnt them on the ghost and walked along it as it appeared: it loses its model and its
     walk (no longer travelled, capture's colour ghosts no longer spare the blob for it; no longer walked,
     outline ghosts heal under it; it dies with the ghost as any race that went nowhere).  A race not
     named, one that walked in from elsewhere (someone of the room's colours who lay down or fell by the
-    ghost), or one with no walk measured keeps both."""
+    ghost), one with no walk measured, one named in a single view, one that walked in along the line
+    of sight of one of the two views naming it (inside its box there, not in the other's), and one on a
+    body lying down (the lying probe found one under it: someone who fell) keep both."""
     from services.common.schema import ColourModel
 
     tracker = _tracker()
@@ -117,12 +122,22 @@ def test_a_race_with_the_rooms_colours_on_a_ghost_it_walked_along_loses_them_and
     assert info.person
     info.walked = info.travelled = True
     info.stature, info.stature_samples = 1.1, 12
-    info.walk_from = {"named, walked only there": point[:2] + 0.1, "not named": point[:2] + 0.1,
-                      "named, walked in from elsewhere": np.array([4.0, 0.5]), "named, no walk": None}[case]
+    away = point[:2] - tracker.rig.cameras[0].center[:2]
+    info.walk_from = {"named, walked in from elsewhere": np.array([4.0, 0.5]), "named, no walk": None,
+                      "named, walked in along one view's line of sight": point[:2] + 1.5 * away / np.linalg.norm(away)
+                      }.get(case, point[:2] + 0.1)
     info.colour, info.colour_learned_at = ColourModel(info.id, [(40, 60, 40, 150, 0, 140)]), 0.9
     frames = _frames(tracker, point, [], moving_in=cams)
-    first = tracker.rig.ids[0]
-    frames[first] = dataclasses.replace(frames[first], room_colours=[] if case == "not named" else [info.id])
+    naming = {"not named": [], "named in one view only": tracker.rig.ids[:1]}.get(case, tracker.rig.ids[:2])
+    for cid in naming:
+        frames[cid] = dataclasses.replace(frames[cid], room_colours=[info.id])
+    if case == "named, walked only there, lying":  # the lying probe finds a body under it
+        probe = tracker.body.update
+
+        def update(*args):
+            probe(*args)
+            info.body = np.array([1.1, 1.8, 2.9, 2.2])
+        tracker.body.update = update
     tracker.step(1.0, frames)
     named = case == "named, walked only there"
     assert (info.colour is None) == named and info.colour_rejected == int(named)
