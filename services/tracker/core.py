@@ -238,25 +238,25 @@ class TrackerCore:
 
     def _learnt_on_ghost(self, r: int, info: RaceInfo) -> bool:
         """Capture named the race (``MaskFrame.room_colours``: its colours are the room's on what would
-        otherwise be someone's colour ghost, or on an outline ghost that only its box keeps) in at least
-        ``min_views`` views (of those online), and in every view that named it everywhere it has been since
-        its walk began (``walk_box``, at its height now) lies inside its person box: it walked along that
-        ghost as it appeared, never from anywhere else (someone of the room's colours who walked in and fell
-        or lay down by it did; one view alone cannot tell a walk along its line of sight, two can).  Never a race
-        on a body lying down (the lying probe finds one under it): someone who fell is kept, whatever capture says."""
+        otherwise be someone's colour ghost, or on an outline ghost that only its box keeps) in at least two
+        views, and in every view that named it everywhere it has been since its walk began (``walk_box``, at
+        its height now) lies inside its person box: it walked along that ghost as it appeared, never from
+        anywhere else.  Not believed: someone of the room's colours who walked in and fell or lay down by a
+        ghost (they walked from elsewhere), a walk along one view's line of sight (one view alone cannot tell
+        it from a step; two can, and a room watched by one camera is never judged), and a race on a body
+        lying down (the lying probe finds one under it): someone who fell is kept, whatever capture says."""
         if info.walk_box is None or info.body is not None:
             return False
         named = [(c, cid) for c, (cid, f) in enumerate(zip(self.rig.ids, self.frames))
                  if f is not None and info.id in f.room_colours]
-        if len(named) < max(1, min(self.p.min_views, int(self.fitness.active.sum()))):
+        if len(named) < max(2, self.p.min_views):
             return False
         x0, y0, x1, y1 = info.walk_box
         z = self.races.position[r, 2]
         corners = np.array([[x0, y0, z], [x1, y0, z], [x0, y1, z], [x1, y1, z]])
         for c, cid in named:
             box = info.person.get(cid)
-            uv = self.rig.project_image(c, corners)
-            if box is None or not bool(((uv[:, 0] >= box[0]) & (uv[:, 0] < box[2]) & (uv[:, 1] >= box[1]) & (uv[:, 1] < box[3])).all()):
+            if box is None or not _inside(self.rig.project_image(c, corners), box).all():
                 return False
         return True
 
@@ -422,6 +422,10 @@ class TrackerCore:
         for g, st in into.items():  # what tells the head end of a lying body goes on with it, and that it walked
             by_id[st].walked |= by_id[g].walked
             by_id[st].travelled |= by_id[g].travelled
+            walks = [w for w in (by_id[st].walk_box, by_id[g].walk_box) if w is not None]  # and where either walked
+            if walks:
+                by_id[st].walk_box = np.concatenate([np.min([w[:2] for w in walks], axis=0), np.max([w[2:] for w in walks], axis=0)])
+                by_id[st].walk_from = by_id[g].walk_from if by_id[st].walk_from is None else by_id[st].walk_from
             if by_id[st].sank and by_id[g].stature is not None and not by_id[g].sank:  # a stature from a walk goes on
                 for name in ("stature", "stature_samples", "sank"):
                     setattr(by_id[st], name, getattr(by_id[g], name))
@@ -536,3 +540,8 @@ class TrackerCore:
             elif r.confirmed and r.person:
                 out.append(ColourModel(r.id, [], {}, dict(r.person), not r.walked, r.travelled))
         return out
+
+
+def _inside(uv: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+    """(N,) bool: the image points ``uv`` (N, 2) inside ``box`` (x0, y0, x1, y1; NaN: not)."""
+    return (uv[:, 0] >= box[0]) & (uv[:, 0] < box[2]) & (uv[:, 1] >= box[1]) & (uv[:, 1] < box[3])

@@ -262,3 +262,31 @@ def test_a_merge_keeps_the_stature_of_a_walk_over_that_of_a_sit_down():
     lost = core._merge(core.p.merge_after_s)
     assert [tr.merged_into for tr in lost] == [stays.id] and core.races.info == [stays]
     assert (stays.stature, stays.stature_samples, stays.sank, stays.travelled) == (1.84, 40, False, True)
+
+
+@pytest.mark.parametrize("stays_walked", [True, False])
+def test_a_merge_keeps_everywhere_either_race_walked(stays_walked):
+    """Two races on one person merge: the one that stays was born late beside him (a short walk, or none)
+    and the one that goes walked across the room with him.  Where the one that stays has been since its
+    walk began (``walk_box``, by which the tracker judges capture's namings) takes in the other's walk: a
+    race that walked in from elsewhere does not become, by a merge, one whose walk lies inside its box."""
+    from services.replay.pipeline import RoomPipeline
+    from services.replay.simsite import site_for_simulation
+    from services.sim.world import Simulation
+
+    sim = Simulation("sit-still-drift", seed=0)
+    site = site_for_simulation(sim)
+    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
+    here = np.array([[2.2, 3.9, 1.2]])
+    stays = core.races.found(here, 0.0, core.rng, core.sigma)
+    goes = core.races.found(here + [0.1, 0.0, 0.0], 0.0, core.rng, core.sigma)
+    stays.confirmed = goes.confirmed = True
+    stays.quality, goes.quality = 0.9, 0.5
+    if stays_walked:
+        stays.walked, stays.walk_from, stays.walk_box = True, np.array([2.1, 3.8]), np.array([2.1, 3.8, 2.25, 3.95])
+    goes.walked, goes.travelled, goes.walk_from, goes.walk_box = True, True, np.array([0.5, 1.0]), np.array([0.5, 1.0, 2.3, 3.9])
+    core._merge(0.0)
+    core._merge(core.p.merge_after_s)
+    assert core.races.info == [stays] and stays.walked and stays.travelled
+    np.testing.assert_allclose(stays.walk_box, [0.5, 1.0, 2.3, 3.95] if stays_walked else [0.5, 1.0, 2.3, 3.9])
+    assert stays.walk_from is not None
