@@ -242,9 +242,8 @@ def test_a_race_that_walked_tells_capture_so_and_one_that_did_not_does_not():
     assert models and all(m.still for m in models)
 
 
-def test_a_merge_keeps_the_stature_of_a_walk_over_that_of_a_sit_down():
-    """Two races on one seated person merge: the one that stays was born as he sat down (its stature
-    came as his top sank) and the one that goes walked in with him: his stature from the walk goes on."""
+def _two_races_on_one_person(z: float):
+    """sit-still-drift's tracker with two confirmed races 0.1 m apart at (2.2, 3.9, ``z``): the tracker, the first, the second."""
     from services.replay.pipeline import RoomPipeline
     from services.replay.simsite import site_for_simulation
     from services.sim.world import Simulation
@@ -252,10 +251,17 @@ def test_a_merge_keeps_the_stature_of_a_walk_over_that_of_a_sit_down():
     sim = Simulation("sit-still-drift", seed=0)
     site = site_for_simulation(sim)
     core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
-    seat = np.array([[2.2, 3.9, 0.8]])
-    stays = core.races.found(seat, 0.0, core.rng, core.sigma)
-    goes = core.races.found(seat + [0.1, 0.0, 0.0], 0.0, core.rng, core.sigma)
+    at = np.array([[2.2, 3.9, z]])
+    stays = core.races.found(at, 0.0, core.rng, core.sigma)
+    goes = core.races.found(at + [0.1, 0.0, 0.0], 0.0, core.rng, core.sigma)
     stays.confirmed = goes.confirmed = True  # only confirmed races are reported
+    return core, stays, goes
+
+
+def test_a_merge_keeps_the_stature_of_a_walk_over_that_of_a_sit_down():
+    """Two races on one seated person merge: the one that stays was born as he sat down (its stature
+    came as his top sank) and the one that goes walked in with him: his stature from the walk goes on."""
+    core, stays, goes = _two_races_on_one_person(0.8)
     stays.quality, stays.stature, stays.stature_samples, stays.sank = 0.9, 1.3, 12, True
     goes.quality, goes.stature, goes.stature_samples, goes.walked, goes.travelled = 0.5, 1.84, 40, True, True
     assert core._merge(0.0) == []
@@ -270,17 +276,7 @@ def test_a_merge_keeps_everywhere_either_race_walked(stays_walked):
     and the one that goes walked across the room with him.  Where the one that stays has been since its
     walk began (``walk_box``, by which the tracker judges capture's namings) takes in the other's walk: a
     race that walked in from elsewhere does not become, by a merge, one whose walk lies inside its box."""
-    from services.replay.pipeline import RoomPipeline
-    from services.replay.simsite import site_for_simulation
-    from services.sim.world import Simulation
-
-    sim = Simulation("sit-still-drift", seed=0)
-    site = site_for_simulation(sim)
-    core = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False).tracker
-    here = np.array([[2.2, 3.9, 1.2]])
-    stays = core.races.found(here, 0.0, core.rng, core.sigma)
-    goes = core.races.found(here + [0.1, 0.0, 0.0], 0.0, core.rng, core.sigma)
-    stays.confirmed = goes.confirmed = True
+    core, stays, goes = _two_races_on_one_person(1.2)
     stays.quality, goes.quality = 0.9, 0.5
     if stays_walked:
         stays.walked, stays.walk_from, stays.walk_box = True, np.array([2.1, 3.8]), np.array([2.1, 3.8, 2.25, 3.95])
