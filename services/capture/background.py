@@ -60,6 +60,7 @@ background shows there again, still, the pixel gets it back.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -429,12 +430,18 @@ class PaperBackground(MotionDetector):
         outline = self._outline_ghosts(image, t, mask)
         rests = self._ghost_rests(image, t, mask)
         ghosts = outline | rests
+        frame_hsv: list[np.ndarray] = []  # the frame in HSV, converted once for both (when either needs it)
+
+        def hsv() -> np.ndarray:
+            if not frame_hsv:
+                frame_hsv.append(to_hsv(image))
+            return frame_hsv[0]
         if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
             settled = np.asarray(settled, dtype=bool)
             if walkers and image.ndim == 3 and (outline & settled).any():
-                self._walkers_named = self._name_walkers(image, mask, outline, settled, walkers)
+                self._walkers_named = self._name_walkers(hsv, mask, outline, settled, walkers)
             ghosts &= ~settled
-        ghosts |= self._colour_ghosts(image, t, mask, colours)
+        ghosts |= self._colour_ghosts(image, hsv, t, mask, colours)
         if not (still.any() or ghosts.any()):
             return False
         if ghosts.any():  # told to the tracker (the largest few): a race that stood on them stood on no one
@@ -518,7 +525,7 @@ class PaperBackground(MotionDetector):
         rests = ok[labels].view(np.uint8)
         return _outline_wins(rests, self.background, image, ARRIVAL_EDGE_RATIO, beside=(mask & (1 - still)) | recent)
 
-    def _colour_ghosts(self, image: np.ndarray, t: float, mask: np.ndarray,
+    def _colour_ghosts(self, image: np.ndarray, hsv: Callable[[], np.ndarray], t: float, mask: np.ndarray,
                        colours: list[tuple[list[Box], np.ndarray | None]] | None) -> np.ndarray:
         """(H, W) bool: the still motion blobs that are ghosts, told by the colours of the people who went.
 
@@ -552,7 +559,7 @@ class PaperBackground(MotionDetector):
             return np.zeros(mask.shape, bool)
         bg_hsv = to_hsv(self.background)
         ring, area, around = _rings(labels, n, mask)
-        on, around_, here, shown_px = _race_shares(labels, n, ring, area, around, to_hsv(image), colours)
+        on, around_, here, shown_px = _race_shares(labels, n, ring, area, around, hsv(), colours)
         K = len(colours)  # at most max_races models
         held = np.zeros((K, n))
         held_px = []  # where the background holds each one's colours
@@ -591,7 +598,7 @@ class PaperBackground(MotionDetector):
         ``colour_ghost_share`` of its ring of room, and there at least half as much as on the blob."""
         return (around >= self.p.colour_ghost_share) & (around * 2 >= on)
 
-    def _name_walkers(self, image: np.ndarray, mask: np.ndarray, outline: np.ndarray, settled: np.ndarray,
+    def _name_walkers(self, hsv: Callable[[], np.ndarray], mask: np.ndarray, outline: np.ndarray, settled: np.ndarray,
                       walkers: list[tuple[list[Box], np.ndarray | None]]) -> list[int]:
         """The races that walked (indices into ``walkers``) named for keeping an outline ghost with the room's colours.
 
@@ -614,7 +621,7 @@ class PaperBackground(MotionDetector):
         touches[np.unique(labels[outline & settled])] = True
         touches[0] = False
         ring, area, around = _rings(labels, n, mask)
-        on, around_, here, _ = _race_shares(labels, n, ring, area, around, to_hsv(image), walkers)
+        on, around_, here, _ = _race_shares(labels, n, ring, area, around, hsv(), walkers)
         named = here & self._rooms(on, around_) & (on >= self.p.colour_ghost_share) & touches
         return np.flatnonzero(named.any(axis=1)).tolist()
 

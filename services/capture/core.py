@@ -194,9 +194,7 @@ class CaptureCore:
                 self.motion.look_again()
                 self._asked &= keeps
         if models and self.params.colour_ghost_ratio > 0 and not greyscale:  # colour ghosts: the colours of the people who went somewhere
-            went = [m for m in models if m.travelled and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
-            self._went = [(m.boxes, self._tracked_area([m], mask.shape)) for m in went] or None
-            self._went_ids = [m.race for m in went]
+            self._went, self._went_ids = self._coloured([m for m in models if m.travelled], mask.shape)
         if not models or not self.params.protect_tracked:
             return
         self._tracked = self._tracked_area(models, mask.shape)
@@ -206,13 +204,17 @@ class CaptureCore:
             ids = {m.race for m in unseen}
             self._settled = self._tracked_area([m for m in walked if m.race not in ids], mask.shape)
             if not greyscale and self.params.colour_ghost_ratio > 0:  # to name those that keep an outline ghost with the room's colours
-                named = [m for m in walked if m.race not in ids and m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
-                self._walkers = [(m.boxes, self._tracked_area([m], mask.shape)) for m in named] or None
-                self._walker_ids = [m.race for m in named]
+                self._walkers, self._walker_ids = self._coloured([m for m in walked if m.race not in ids], mask.shape)
             if unseen:  # what in their boxes shows their colours may be them still (a fallen person beside a ghost)
                 kept = self._showing(unseen, mask, out)
                 if kept is not None:
                     self._settled = kept if self._settled is None else self._settled | kept
+
+    def _coloured(self, models: list[ColourModel], shape: tuple[int, int]) -> tuple[list | None, list[int]]:
+        """Of ``models``, those with valid colours (at most ``max_races``): each one's HSV boxes and where it is
+        (its person box), None if none, and their races."""
+        ok = [m for m in models if m.boxes and check_boxes(m.boxes) is None][: self.params.max_races]
+        return [(m.boxes, self._tracked_area([m], shape)) for m in ok] or None, [m.race for m in ok]
 
     def _showing(self, models: list[ColourModel], mask: np.ndarray, out: MaskFrame) -> np.ndarray | None:
         """Inside each race's box, the motion blobs on which its colours show (``GHOST_MIN_OUTLINE_PX`` pixels):
