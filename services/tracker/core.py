@@ -166,7 +166,8 @@ class TrackerCore:
         best = self.races.fit.max(axis=1)
         views = self._views if len(self._views) == len(best) else np.full(len(best), 99)
         need = min(p.min_views, int(self.fitness.active.sum()))
-        for b, v, info in zip(best, views, self.races.info):
+        due = []
+        for r, (b, v, info) in enumerate(zip(best, views, self.races.info)):
             info.quality = float(b) if info.quality < 0 else 0.9 * info.quality + 0.1 * float(b)
             if b < p.death_threshold or v < need:
                 if not self._hold:
@@ -177,7 +178,11 @@ class TrackerCore:
                 info.low_since = info.unseen_since = None
                 info.good_since = t if info.good_since is None else info.good_since
                 if not info.confirmed and t - info.good_since >= p.confirm_s:
-                    info.confirmed = True
+                    due.append(r)
+        if due:  # a race joined to a tracked person through the visual hull is their limb: not published (it merges or dies)
+            joined = self._joined(self.races.positions()[due])
+            for r in np.asarray(due)[~joined]:
+                self.races.info[r].confirmed = True
 
     def _per_step(self, t: float) -> None:
         """Once per set of masks: each race's posture (the body model), cameras used, colour learning and ROIs."""
@@ -514,6 +519,29 @@ class TrackerCore:
         seeds = explorers[near[np.argsort(-fit[near])]]
         info = races.found(seeds, t, self.rng, self.sigma)
         return [info.id]
+
+    def _joined(self, points: np.ndarray) -> np.ndarray:
+        """(N,) whether each point is part of a confirmed race's person: within ``limb_reach_m``
+        (x-y) of the race, with the straight segment between them inside the visual hull (every
+        camera that sees a sample of it, at least ``birth_min_cameras`` of those online, supports it
+        with motion at ``view_support``).  Someone else stands apart: some view sees the gap."""
+        p, races = self.p, self.races
+        out = np.zeros(len(points), bool)
+        conf = np.array([r.confirmed for r in races.info], bool)
+        if p.limb_reach_m <= 0 or not len(points) or not conf.any():
+            return out
+        pos = races.positions()[conf]
+        d = points[:, None, :2] - pos[None, :, :2]
+        i, j = np.nonzero((d * d).sum(axis=2) < p.limb_reach_m ** 2)
+        if not len(i):
+            return out
+        s = np.linspace(0.0, 1.0, p.limb_samples + 2)[1:-1]
+        seg = points[i, None, :] + s[None, :, None] * (pos[j] - points[i])[:, None, :]  # (M, K, 3)
+        sc = self.fitness.evaluate(seg.reshape(-1, 3))
+        need = max(1, min(p.birth_min_cameras, int(self.fitness.active.sum())))
+        filled = (np.where(sc.seen, sc.p_mov, 1.0) >= p.view_support).all(axis=0) & (sc.seen.sum(axis=0) >= need)
+        out[i[filled.reshape(len(i), -1).all(axis=1)]] = True
+        return out
 
     # --------------------------------------------------------------- output
     def _track(self, r: RaceInfo, t: float, position: np.ndarray, velocity: np.ndarray, best: float) -> Track:

@@ -25,6 +25,8 @@ class TrackerParams(Model):
     still_motion: float = Field(0.3, ge=0.0, le=1.0, description="A race whose best motion support is below this is still: colour alone carries it.")
     still_radius_m: float = Field(0.3, gt=0.0, description="A still race stays within this distance (x-y) of where it became still: colour alone cannot move a track.")
     cover_radius_m: float = Field(0.8, gt=0.0, description="An explorer closer than this (in x-y) to a race is covered by it.")
+    limb_reach_m: float = Field(1.2, ge=0.0, description="A new race further than cover_radius_m but within this (x-y) of a confirmed race, and joined to the race's point through the visual hull (every camera that sees the segment between them, at least birth_min_cameras, supports every point of it with motion at view_support), is part of that person (legs stretched out, a body getting up off a sofa or the floor): it is not confirmed (published) while joined, and merges or dies as any race. 0: off.")
+    limb_samples: int = Field(10, ge=1, description="Points of that segment tested (evenly spaced between its ends; 10 over 1.2 m: one every 11 cm, about a limb's width).")
     merge_radius_m: float = Field(0.5, gt=0.0, description="Two races closer than this (in x-y) are merged.")
     colour_bin_fraction: float = Field(0.35, gt=0.0, le=1.0, description="HSV histogram bins above this share define a race's colour (paper: 35 %).")
     max_colour_cover: float = Field(0.15, gt=0.0, le=1.0, description="A colour model matching more than this fraction of the cameras' views (median) is dropped: it learned the floor or a wall, not a person.")
