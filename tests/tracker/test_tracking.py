@@ -152,13 +152,16 @@ def test_a_sitter_partly_hidden_in_one_view_is_published_at_their_middle():
 
 def test_a_race_that_merges_into_another_is_reported_lost_with_the_one_it_merged_into():
     """A second race on a lying body merges into the first: the alarm service must learn that it
-    is the same person (not a track lost near the floor), so the tracker says which one goes on."""
+    is the same person (not a track lost near the floor), so the tracker says which one goes on.
+    The limb check is off: it keeps fall-forward's extra races on her legs from being published
+    at all (tests/tracker/test_limbs.py), and a race on a body where some view does not join it to
+    the first is published and merges like these."""
     from services.replay.pipeline import RoomPipeline
     from services.replay.simsite import site_for_simulation
     from services.sim.world import Simulation
 
     sim = Simulation("fall-forward", seed=0)
-    site = site_for_simulation(sim)
+    site = site_for_simulation(sim, tracker={"limb_reach_m": 0.0})
     pipe = RoomPipeline(site, site.rooms[0].id, seed=0, alarms=False)
     lost = []
     for i in range(int(14 * sim.fps)):
