@@ -408,12 +408,17 @@ class TrackerCore:
         for i, j in same_bodies(races.info, p.body):
             self._close_since[(ids[i], ids[j])] = -np.inf
             same.add((ids[i], ids[j]))
-        quality = {r.id: r.quality for r in races.info}
-        # the race that has followed the person better (smoothed best fitness) stays; on a tie the older one
+        # a published race stays over one that is not (a limb held unpublished: its person's track goes on); then the
+        # race that has followed the person better (smoothed best fitness) stays; on a tie the older one
+        rank = {r.id: (r.confirmed, r.quality) for r in races.info}
+        conf = {r.id: r.confirmed for r in races.info}
         into: dict[int, int] = {}  # dropped race -> the one it merges into
         for (a, b), since in self._close_since.items():
             if t - since >= p.merge_after_s:
-                gone, stays = (max(a, b), min(a, b)) if (a, b) in same | older else (a, b) if (quality[a], -a) < (quality[b], -b) else (b, a)
+                if (a, b) in same | older and conf[min(a, b)] >= conf[max(a, b)]:
+                    gone, stays = max(a, b), min(a, b)
+                else:
+                    gone, stays = (a, b) if (*rank[a], -a) < (*rank[b], -b) else (b, a)
                 into.setdefault(gone, stays)
         if not into:
             return []
@@ -523,12 +528,14 @@ class TrackerCore:
     def _joined(self, points: np.ndarray) -> np.ndarray:
         """(N,) whether each point is part of a confirmed race's person: within ``limb_reach_m``
         (x-y) of the race, with the straight segment between them inside the visual hull (every
-        camera that sees a sample of it, at least ``birth_min_cameras`` of those online, supports it
-        with motion at ``view_support``).  Someone else stands apart: some view sees the gap."""
+        camera that sees a sample of it, at least ``birth_min_cameras`` and 2, supports it with
+        motion at ``view_support``).  Someone else stands apart: some view sees the gap.  With fewer
+        cameras online than that, nothing is joined."""
         p, races = self.p, self.races
         out = np.zeros(len(points), bool)
         conf = np.array([r.confirmed for r in races.info], bool)
-        if p.limb_reach_m <= 0 or not len(points) or not conf.any():
+        need = max(2, p.birth_min_cameras)  # one view cannot see a gap in depth: in doubt, published
+        if p.limb_reach_m <= 0 or not len(points) or not conf.any() or self.fitness.active.sum() < need:
             return out
         pos = races.positions()[conf]
         d = points[:, None, :2] - pos[None, :, :2]
@@ -538,7 +545,6 @@ class TrackerCore:
         s = np.linspace(0.0, 1.0, p.limb_samples + 2)[1:-1]
         seg = points[i, None, :] + s[None, :, None] * (pos[j] - points[i])[:, None, :]  # (M, K, 3)
         sc = self.fitness.evaluate(seg.reshape(-1, 3))
-        need = max(1, min(p.birth_min_cameras, int(self.fitness.active.sum())))
         filled = (np.where(sc.seen, sc.p_mov, 1.0) >= p.view_support).all(axis=0) & (sc.seen.sum(axis=0) >= need)
         out[i[filled.reshape(len(i), -1).all(axis=1)]] = True
         return out

@@ -273,6 +273,16 @@ def test_a_merge_keeps_the_stature_of_a_walk_over_that_of_a_sit_down():
     assert (stays.stature, stays.stature_samples, stays.sank, stays.travelled) == (1.84, 40, False, True)
 
 
+def test_a_merge_keeps_the_published_race_over_a_fitter_unpublished_one():
+    """A race held unpublished (a limb, joined to its person through the hull) merges into the
+    published race of that person even when its fitness is better: the person's track id goes on."""
+    core, stays, goes = _two_races_on_one_person(0.8)
+    stays.quality, goes.quality, goes.confirmed = 0.5, 0.9, False
+    core._merge(0.0)
+    core._merge(core.p.merge_after_s)
+    assert core.races.info == [stays]
+
+
 @pytest.mark.parametrize("stays_walked", [True, False])
 def test_a_merge_keeps_everywhere_either_race_walked(stays_walked):
     """Two races on one person merge: the one that stays was born late beside him (a short walk, or none)
