@@ -526,14 +526,16 @@ class TrackerCore:
         return [info.id]
 
     def _joined(self, points: np.ndarray) -> np.ndarray:
-        """(N,) whether each point is part of a confirmed race's person: within ``limb_reach_m``
+        """(N,) whether each point is part of the person of a confirmed race that walked: within ``limb_reach_m``
         (x-y) of the race, with the straight segment between them inside the visual hull (every
         camera that sees a sample of it, at least ``birth_min_cameras`` and 2, supports it with
         motion at ``view_support``).  Someone else stands apart: some view sees the gap.  With fewer
         cameras online than that, nothing is joined."""
         p, races = self.p, self.races
         out = np.zeros(len(points), bool)
-        conf = np.array([r.confirmed for r in races.info], bool)
+        # not to a race that has not walked: it may stand on a ghost, and what the hull joins to it may be its person
+        # getting up out of it (a restart while they lay in bed): in doubt, published
+        conf = np.array([r.confirmed and r.walked for r in races.info], bool)
         need = max(2, p.birth_min_cameras)  # one view cannot see a gap in depth: in doubt, published
         if p.limb_reach_m <= 0 or not len(points) or not conf.any() or self.fitness.active.sum() < need:
             return out

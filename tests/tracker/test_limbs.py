@@ -1,7 +1,7 @@
 """Who becomes a track (TrackerCore._timers, _joined): a race on part of a tracked person out of
 their race's reach (legs stretched out, a body getting up off a sofa) is joined to them through
 the visual hull and is not published; someone else as far away stands apart, some view sees the
-gap, and their race is."""
+gap, and their race is.  Only beside a race that walked (one that has not may be on a ghost)."""
 import numpy as np
 import pytest
 
@@ -38,11 +38,13 @@ LEGS = ((2.2, 1.9, 0.05), (3.1, 2.1, 0.5))  # ... their legs stretched out along
 OTHER = ((2.95, 1.8, 0.0), (3.3, 2.2, 1.7))  # someone else standing 1.1 m from them: a gap of 0.75 m
 
 
-@pytest.mark.parametrize("case", ["legs", "someone else", "legs, check off"])
+@pytest.mark.parametrize("case", ["legs", "someone else", "legs, check off", "legs of a race that has not walked"])
 def test_a_race_on_a_limb_joined_to_a_tracked_person_is_not_published_and_one_on_someone_apart_is(case):
     tracker = _tracker(**({"limb_reach_m": 0.0} if case == "legs, check off" else {}))
     info = tracker.races.found(np.tile([2.0, 2.0, 0.7], (5, 1)), 0.0, tracker.rng, tracker.sigma)
-    info.confirmed = True
+    # the sitter walked to the chair; a race that has not walked may be on a ghost, and what joins it may be
+    # its person getting up out of it: in doubt, published
+    info.confirmed, info.walked = True, case != "legs of a race that has not walked"
     frames = _masks(tracker, [SITTER, OTHER if case == "someone else" else LEGS])
     far = []
     for i in range(30):  # 2 s: explorers land everywhere on the masks many times over
@@ -51,5 +53,5 @@ def test_a_race_on_a_limb_joined_to_a_tracked_person_is_not_published_and_one_on
     assert info in tracker.races.info, "the sitter's race died"
     if case == "legs":
         assert not far, f"tracks {sorted(set(far))} published on the sitter's legs"
-    else:  # someone else is published, and so are the legs without the check (the test can fail)
-        assert far, "no track published on " + ("someone standing apart" if case == "someone else" else "the legs")
+    else:  # someone else is published, and so are the legs without the check or beside a race that has not walked
+        assert far, f"no track published ({case})"
