@@ -59,6 +59,7 @@ background shows there again, still, the pixel gets it back.
 """
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -430,12 +431,7 @@ class PaperBackground(MotionDetector):
         outline = self._outline_ghosts(image, t, mask)
         rests = self._ghost_rests(image, t, mask)
         ghosts = outline | rests
-        frame_hsv: list[np.ndarray] = []  # the frame in HSV, converted once for both (when either needs it)
-
-        def hsv() -> np.ndarray:
-            if not frame_hsv:
-                frame_hsv.append(to_hsv(image))
-            return frame_hsv[0]
+        hsv = functools.cache(lambda: to_hsv(image))  # the frame in HSV, converted once for both (when either needs it)
         if settled is not None:  # where someone who walked there is, it is them (partly like the room, not their ghost)
             settled = np.asarray(settled, dtype=bool)
             if walkers and image.ndim == 3 and (outline & settled).any():

@@ -179,7 +179,7 @@ class TrackerCore:
                 info.good_since = t if info.good_since is None else info.good_since
                 if not info.confirmed and t - info.good_since >= p.confirm_s:
                     due.append(r)
-        if due:  # a race joined to a tracked person through the visual hull is their limb: not published (it merges or dies)
+        if due:  # a race joined to a tracked person through the visual hull is their limb: not published while joined
             joined = self._joined(self.races.positions()[due])
             for r in np.asarray(due)[~joined]:
                 self.races.info[r].confirmed = True
@@ -411,11 +411,10 @@ class TrackerCore:
         # a published race stays over one that is not (a limb held unpublished: its person's track goes on); then the
         # race that has followed the person better (smoothed best fitness) stays; on a tie the older one
         rank = {r.id: (r.confirmed, r.quality) for r in races.info}
-        conf = {r.id: r.confirmed for r in races.info}
         into: dict[int, int] = {}  # dropped race -> the one it merges into
         for (a, b), since in self._close_since.items():
             if t - since >= p.merge_after_s:
-                if (a, b) in same | older and conf[min(a, b)] >= conf[max(a, b)]:
+                if (a, b) in same | older and rank[min(a, b)][0] >= rank[max(a, b)][0]:
                     gone, stays = max(a, b), min(a, b)
                 else:
                     gone, stays = (a, b) if (*rank[a], -a) < (*rank[b], -b) else (b, a)
