@@ -331,7 +331,10 @@ class TrackerCore:
         ``min_views`` of the cameras online within ``ghost_window_s``, dies, reported as lost like any death; unless
         one of its individuals is on someone (motion fitness over ``birth_threshold`` in these
         masks, all views together: a person getting up beside the ghost of where they lay, whom
-        the race goes on to follow).  Not while masks are unreliable (a lighting change, a camera
+        the race goes on to follow), and that individual is not within ``cover_radius_m`` of another
+        published race that stays (the person is followed already: a race on the ghost of a body that
+        lay on a sofa, spared for the person sitting up beside it, hopped onto the next piece of the
+        ghost as that person left it, and lived 1.3 s longer).  Not while masks are unreliable (a lighting change, a camera
         learning its background): nobody dies then.
         """
         races, p = self.races, self.p
@@ -358,13 +361,21 @@ class TrackerCore:
                     races.info[r].ghost_seen[c] = t
         if not watched or self._hold:
             return []
-        someone = (self.fitness.explorer_fitness(scores, slice(R, None)).reshape(R, M) >= p.birth_threshold).any(axis=1)
         active = self.fitness.active
         need = max(1, min(p.min_views, int(active.sum())))
-        keep = np.ones(R, bool)
+        doomed = np.zeros(R, bool)
         for r, info in enumerate(races.info):
             info.ghost_seen = {c: s for c, s in info.ghost_seen.items() if t - s <= p.ghost_window_s}
-            keep[r] = info.travelled or sum(bool(active[c]) for c in info.ghost_seen) < need or someone[r]
+            doomed[r] = not info.travelled and sum(bool(active[c]) for c in info.ghost_seen) >= need
+        if not doomed.any():
+            return []
+        on = self.fitness.explorer_fitness(scores, slice(R, None)).reshape(R, M) >= p.birth_threshold  # (R, M)
+        # someone another published race follows (that stays) needs no ghost race to follow them
+        others = np.flatnonzero(~doomed & np.array([info.confirmed for info in races.info], bool))
+        if len(others):
+            d = races.pop[:, :, None, :2] - races.position[others][None, None, :, :2]  # (R, M, O, 2)
+            on &= ~((d * d).sum(axis=3) < p.cover_radius_m ** 2).any(axis=2)
+        keep = ~doomed | on.any(axis=1)
         return [] if keep.all() else self._remove(t, keep)
 
     def _merge(self, t: float) -> list[Track]:

@@ -36,37 +36,45 @@ def _frames(tracker, point, ghost_in, moving_in=(), moving_at=None):
 
 
 @pytest.mark.parametrize("case", ["on a ghost", "walked on the spot", "travelled", "still before", "moving", "someone beside",
-                                  "one view", "lighting change"])
+                                  "someone beside, followed", "someone beside, followed unpublished", "one view", "lighting change"])
 def test_a_race_that_has_not_walked_anywhere_dies_with_the_ghost_healed_under_it(case):
     """A race stands on a blob (motion at its position in every view); then capture heals it as a
     ghost and reports its box.  Dies: on the ghost, however fast it moved at birth (walked, not
     travelled).  Lives: a race that walked somewhere; one that had no motion there before (a
     still person carried by colour); one with motion left where it is; one with an individual on
-    someone beside it (a person getting up next to the ghost of where they lay); one whose ghost
-    healed in a single view (no 3D evidence); and any while a lighting change makes the masks
-    unreliable."""
+    someone beside it (a person getting up next to the ghost of where they lay), also when the race
+    following that person is not yet published; one whose ghost healed in a single view (no 3D
+    evidence); and any while a lighting change makes the masks unreliable.  Dies: the race with an
+    individual on someone beside it whom another published race follows (it is needed by no one)."""
     tracker = _tracker()
     point, beside = np.array([2.0, 2.0, 0.8]), np.array([2.0, 2.45, 0.8])
-    seeds = np.array([point] * 3 + [beside] * 2) if case == "someone beside" else np.tile(point, (5, 1))
+    seeds = np.array([point] * 3 + [beside] * 2) if case.startswith("someone beside") else np.tile(point, (5, 1))
     info = tracker.races.found(seeds, 0.0, tracker.rng, tracker.sigma)
     info.confirmed = True
     info.walked = case in ("walked on the spot", "travelled")
     info.travelled = case == "travelled"
+    followed = case.startswith("someone beside, followed")
+    if followed:  # the person beside has a race of their own, which stays (motion where it is)
+        published = case == "someone beside, followed"  # the other born just now is not confirmed by 1.1 s
+        other = tracker.races.found(np.tile(beside, (5, 1)), 0.0 if published else 1.0, tracker.rng, tracker.sigma)
+        other.confirmed = published
     cams = range(len(tracker.rig.ids))
     before = tracker.step(1.0, _frames(tracker, point, [], moving_in=() if case == "still before" else cams,
-                                       moving_at=[point, beside] if case == "someone beside" else None))
+                                       moving_at=[point, beside] if case.startswith("someone beside") else None))
     assert not before.lost
     ghost_in = [0] if case == "one view" else list(cams)
-    moving_in = cams if case in ("moving", "someone beside") else ()
-    frames = _frames(tracker, point, ghost_in, moving_in, [beside] if case == "someone beside" else None)
+    moving_in = cams if case == "moving" or case.startswith("someone beside") else ()
+    frames = _frames(tracker, point, ghost_in, moving_in, [beside] if case.startswith("someone beside") else None)
     if case == "lighting change":
         frames = {c: dataclasses.replace(f, lighting_change=(c == tracker.rig.ids[0])) for c, f in frames.items()}
     out = tracker.step(1.1, frames)
     alive = info.id in [r.id for r in tracker.races.info]
-    if case in ("on a ghost", "walked on the spot"):
+    if case in ("on a ghost", "walked on the spot", "someone beside, followed"):
         assert not alive and [tr.id for tr in out.lost] == [info.id]  # reported lost, like any death
     else:
         assert alive and not out.lost
+    if followed:
+        assert other.id in [r.id for r in tracker.races.info]
 
 
 def _restart_leaves_no_phantom(name: str, until: float, start_s: float, alone_from: float | None, **kw) -> None:
@@ -155,8 +163,11 @@ def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_t
     on an outline ghost only its box keeps), which walked only along the ghost: it loses its model and
     walk, capture looks again at once, the ghost heals and the race dies with it: from 1.2 s after he
     stood up, one track, on him, and no fall alarm (waiting for ivan's own race to travel and learn his
-    colours, for a colour ghost, took until 2.7 s after)."""
+    colours, for a colour ghost, took until 2.7 s after).  No phantom over 2 s: the race born on
+    the ghost of his head end dies when that piece heals, though he sits up beside it (his own race
+    follows him), rather than hopping onto the piece where his hips were as he leaves it."""
     run = run_scenario("lie-sofa-high", 55.0, alarms=True, start_s=20.0, warmup_s=22.0, seed=seed)
+    assert run.summary["longest_phantom_s"] < 2.0, run.summary
     assert not [a for a in run.alarms if a.get("kind") == "fall"], run.alarms
     stood = min(t for t, _, truth in run.steps if t > 45.0 and truth[0]["posture"] == "standing")
     after = [(tracks, truth) for t, tracks, truth in run.steps if t >= stood + 1.2]
