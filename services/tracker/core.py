@@ -261,7 +261,9 @@ class TrackerCore:
         corners = np.array([[x0, y0, z], [x1, y0, z], [x0, y1, z], [x1, y1, z]])
         for c, cid in named:
             box = info.person.get(cid)
-            if box is None or not _inside(self.rig.project_image(c, corners), box).all():
+            # a view tells only what it sees: where the walk leaves the image, its person box (clipped to the image) does too
+            uv = np.clip(self.rig.project_image(c, corners), 0.0, np.asarray(self.rig.size[c], float) - 1.0)
+            if box is None or not _inside(uv, box).all():
                 return False
         return True
 
@@ -584,7 +586,11 @@ class TrackerCore:
                 r.colour.person, r.colour.still, r.colour.travelled = r.person, not r.walked, r.travelled
                 out.append(r.colour)
             elif r.confirmed and r.person:
-                out.append(ColourModel(r.id, [], {}, dict(r.person), not r.walked, r.travelled))
+                # with no colours to name it by, a race that walked only where it is (not travelled) and is not lying
+                # is still for outline ghosts: one born on someone as they set off from where they stood through a
+                # restart, which fell back onto their ghost, kept it from healing (stand-restart-go@5 seed 3: 17 s)
+                still = not r.walked or not (r.travelled or r.lying)
+                out.append(ColourModel(r.id, [], {}, dict(r.person), still, r.travelled))
         return out
 
 
