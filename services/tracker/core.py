@@ -581,15 +581,17 @@ class TrackerCore:
         """The learned models, each with its person boxes; a confirmed race without a colour yet:
         a model with no boxes, only where the person is (so capture heals no ghost there)."""
         out = []
-        for r in self.races.info:
+        speed = np.hypot(self.races.velocity[:, 0], self.races.velocity[:, 1])
+        for r, v in zip(self.races.info, speed):
             if r.colour is not None:
                 r.colour.person, r.colour.still, r.colour.travelled = r.person, not r.walked, r.travelled
                 out.append(r.colour)
             elif r.confirmed and r.person:
-                # with no colours to name it by, a race that walked only where it is (not travelled) and is not lying
-                # is still for outline ghosts: one born on someone as they set off from where they stood through a
-                # restart, which fell back onto their ghost, kept it from healing (stand-restart-go@5 seed 3: 17 s)
-                still = not r.walked or not (r.travelled or r.lying)
+                # with no colours to name it by, a race that walked but did not travel, is not walking now and is not
+                # lying is still for outline ghosts: one born on someone as they set off from where they stood through
+                # a restart, which fell back onto their ghost, kept it from healing (stand-restart-go@5 seed 3: 17 s);
+                # someone walking in is walking (outline healing under them, before they travelled, left a duplicate)
+                still = not r.walked or not (r.travelled or r.lying or v >= self.p.body.walking_speed)
                 out.append(ColourModel(r.id, [], {}, dict(r.person), still, r.travelled))
         return out
 

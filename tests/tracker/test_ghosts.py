@@ -154,7 +154,7 @@ def test_a_race_with_the_rooms_colours_on_a_ghost_it_walked_along_loses_them_and
     assert models[info.id].still == named and models[info.id].travelled != named
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1, 2, 4])
 def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_they_go(seed):
     """lie-sofa-high from 20 s: the system starts while ivan lies still on the sofa (the first background
     holds him).  At 45.6 s he sits up, stands and walks off; a race born on the ghost of where he lay
@@ -175,3 +175,77 @@ def test_someone_who_lay_on_a_sofa_through_a_restart_leaves_nothing_there_when_t
     for tracks, truth in after:
         assert len(tracks) == 1
         assert np.hypot(tracks[0]["x"] - truth[0]["torso"][0], tracks[0]["y"] - truth[0]["torso"][1]) < 0.5
+
+
+def test_a_view_judges_a_walk_only_as_far_as_it_sees_it():
+    """Capture's naming (``_learnt_on_ghost``) asks each naming view whether everywhere the race has been
+    since its walk began lies inside its person box.  A person box is clipped to the image; where the
+    walk leaves the image, the view sees nothing of it there, and what it sees lies inside the box: the
+    walk is judged by what the view sees (lie-sofa-high@20, seeds 4 and 5: the sofa runs off the bottom of
+    one view, the walk of the race that slid along the ghost there failed that view's box by the rows
+    under the image, and the race held the ghost for 12 s).  A walk that leaves the box inside the image
+    is still no race's walk along a ghost."""
+    tracker = _tracker()
+    point = np.array([2.0, 2.0, 0.8])
+    info = tracker.races.found(np.tile(point, (5, 1)), 0.0, tracker.rng, tracker.sigma)
+    info.confirmed = True
+    cams = range(len(tracker.rig.ids))
+    tracker.step(0.9, _frames(tracker, point, [], moving_in=cams))
+    frames = _frames(tracker, point, [], moving_in=cams)
+    named = tracker.rig.ids[:2]
+    for cid in named:
+        frames[cid] = dataclasses.replace(frames[cid], room_colours=[info.id])
+    tracker.step(1.0, frames)
+    r = [i.id for i in tracker.races.info].index(info.id)
+    own = dict(info.person)
+    under = tracker.rig.cameras[0].center[:2]  # the floor under the first camera, out of its image (below it)
+    info.walk_box = np.concatenate([np.minimum(point[:2], under), np.maximum(point[:2], under)])
+    x0, y0, x1, y1 = info.walk_box
+    z = tracker.races.position[r, 2]
+    corners = np.array([[x0, y0, z], [x1, y0, z], [x0, y1, z], [x1, y1, z]])
+    size = np.asarray(tracker.rig.size, float)
+    for c, cid in enumerate(named):  # each view's person box: what it sees of the walk
+        uv = tracker.rig.project_image(c, corners)
+        if c == 0:
+            assert ((uv < 0) | (uv >= size[c])).any(), uv  # the walk leaves the first view's image
+        lo, hi = np.floor(np.clip(uv, 0, size[c] - 1).min(axis=0)), np.ceil(np.clip(uv, 0, size[c] - 1).max(axis=0)) + 1
+        info.person[cid] = (int(lo[0]), int(lo[1]), int(min(size[c][0], hi[0])), int(min(size[c][1], hi[1])))
+    assert tracker._learnt_on_ghost(r, info)
+    info.person[named[1]] = own[named[1]]  # where the person is in the second view: the walk leaves it there
+    assert not tracker._learnt_on_ghost(r, info)
+
+
+@pytest.mark.parametrize("case", ["not walked", "walked only there", "walked somewhere", "walked only there, lying",
+                                  "walked only there, walking"])
+def test_a_race_with_no_colours_that_walked_only_where_it_is_is_still_for_outline_ghosts(case):
+    """A confirmed race with no colour model is sent to capture as a model with only its person boxes, and
+    ``still`` says whether capture's outline ghosts may heal under it.  One that walked, but only where it
+    is (not travelled), and is not walking now, is still unless it is lying: with no colours, capture cannot
+    name it, and such a race, born on someone as they set off from where they stood through a restart, fell
+    back onto their ghost and kept it from healing (stand-restart-go@5 seed 3: a phantom of 17 s).  One that
+    travelled (a person who came from elsewhere), lies on a body (someone who fell where they got up) or is
+    walking (someone walking in, not 0.5 m from where their walk began yet: outline healing under them
+    left fall-two-people a duplicate track) is not."""
+    tracker = _tracker()
+    point = np.array([2.0, 2.0, 0.8])
+    info = tracker.races.found(np.tile(point, (5, 1)), 0.0, tracker.rng, tracker.sigma)
+    info.confirmed = True
+    tracker.step(0.9, _frames(tracker, point, [], moving_in=range(len(tracker.rig.ids))))
+    assert info.person
+    info.colour = None
+    info.walked = case != "not walked"
+    info.travelled = case == "walked somewhere"
+    info.body = np.array([1.1, 1.8, 2.9, 2.2]) if case.endswith("lying") else None
+    r = [i.id for i in tracker.races.info].index(info.id)
+    tracker.races.velocity[r] = [0.5, 0.0, 0.0] if case.endswith("walking") else [0.05, 0.0, 0.0]
+    (model,) = [m for m in tracker.colour_models() if m.race == info.id]
+    assert not model.boxes and model.person == info.person
+    assert model.still == (case in ("not walked", "walked only there"))
+
+
+def test_someone_who_stood_through_a_restart_and_walked_off_leaves_no_phantom():
+    """stand-restart-go from 5 s, seed 3: rose and tom stand still while the cameras start and walk off at 14
+    and 22 s.  A race born on tom as he set off fell back onto his ghost (it had walked with him, so capture
+    kept the ghost for it) and a second stood where the rays through that ghost crossed tom's: a phantom of
+    16.7 s.  No phantom over 2 s, and no fall alarm."""
+    _restart_leaves_no_phantom("stand-restart-go", 40.0, 5.0, None, seed=3)
