@@ -174,7 +174,8 @@ person): "longest phantom" is the longest time a track spent off every body, "du
 track-seconds of all false tracks on someone's body (a second track on one person). Targets: median
 ≤ 10 cm and p95 ≤ 20 cm for 1-3 people, no identity switch when people cross, no phantom over
 2 s in an empty room, duplicate tracks 1 s at most in all. Rows named `SCENARIO@S` start the cameras S s into the scene, with someone
-already in the room (capture's first background holds them); the `*-still-drift` scenes keep
+already in the room (capture's first background holds them); they run seeds 0-5, of which 3-5 were added as a check on
+seeds their mechanisms had not been built on (what they showed is in docs/TRACKER.md's known limitations); the `*-still-drift` scenes keep
 people still while the room's light drifts by 12-14 % (periods of 40-90 s; a bright, a dim and a
 two-person room); `lie-sofa-high` has a 1.86 m man lie on a 0.52 m sofa, the top of his hull at
 the lying probe's limit."""
