@@ -96,7 +96,8 @@ class ColourModel:
     ``person``: per camera, the image box of the whole tracked person (floor to head), where
     capture must not heal start-up ghosts (someone standing still there is no ghost).  A
     confirmed race whose colour is not learned yet is sent with no boxes and only ``person``.
-    ``still``: the race has not walked (upright, for the tracker's ``body.walked_frames``): it may
+    ``still``: the race has not walked (upright, for the tracker's ``body.walked_frames``), or, sent
+    with no boxes, walked only where it is (not ``travelled``, not walking now, not lying): it may
     have been born on a ghost, so capture's outline ghosts may heal under it (a race that walked is a person).
     ``travelled``: it walked somewhere (``body.travelled_m``): capture looks for the ghosts of its
     colours away from where it is (colour ghosts).

@@ -579,7 +579,9 @@ class TrackerCore:
 
     def colour_models(self) -> list[ColourModel]:
         """The learned models, each with its person boxes; a confirmed race without a colour yet:
-        a model with no boxes, only where the person is (so capture heals no ghost there)."""
+        a model with no boxes, only where the person is (so capture heals no start-up ghost there).
+        ``still`` (outline ghosts may heal under it): the race has not walked; for a race without a
+        colour, also one that walked only where it is (below)."""
         out = []
         speed = np.hypot(self.races.velocity[:, 0], self.races.velocity[:, 1])
         for r, v in zip(self.races.info, speed):
@@ -591,7 +593,7 @@ class TrackerCore:
                 # lying is still for outline ghosts: one born on someone as they set off from where they stood through
                 # a restart, which fell back onto their ghost, kept it from healing (stand-restart-go@5 seed 3: 17 s);
                 # someone walking in is walking (outline healing under them, before they travelled, left a duplicate)
-                still = not r.walked or not (r.travelled or r.lying or v >= self.p.body.walking_speed)
+                still = not (r.walked and (r.travelled or r.lying or v >= self.p.body.walking_speed))
                 out.append(ColourModel(r.id, [], {}, dict(r.person), still, r.travelled))
         return out
 
