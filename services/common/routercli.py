@@ -14,8 +14,9 @@ import signal
 import sys
 import threading
 
+from .stopping import ROUTER_STOP_LIMIT_S, end_if_stop_hangs
+
 log = logging.getLogger("eldercare.router")
-STOP_LIMIT_S = 5  # a stopped router that has not exited by then is ended (docker stop would SIGKILL it at 10 s)
 
 
 def _router(args) -> int:
@@ -45,10 +46,7 @@ def _router(args) -> int:
         listen = json.loads(conf.get_json("listen/endpoints"))
         log.info("zenoh router (%s) listening on %s", args.config, ", ".join(listen if isinstance(listen, list) else [str(listen)]))
         stop.wait()
-        # closing the session (and the runtime's threads at exit) has at times not returned: a stop is
-        # cut off after STOP_LIMIT_S by SIGALRM's default action, which ends the process even inside zenoh
-        signal.signal(signal.SIGALRM, signal.SIG_DFL)
-        signal.alarm(STOP_LIMIT_S)
+        end_if_stop_hangs(ROUTER_STOP_LIMIT_S)  # closing the session has at times not returned
     return 0
 
 

@@ -34,6 +34,7 @@ from . import buspolicy, keys, secrets
 from .bus import Bus
 from .config.site import BusConfig, Site
 from .httpguard import Guard, site_hosts
+from .stopping import SERVICE_STOP_LIMIT_S, end_if_stop_hangs
 from .messages import ServiceStatus
 from .workers import Supervisor, Worker, beat
 
@@ -283,10 +284,24 @@ class Service:
         app.add_middleware(_GuardFactory, make=guarded)
         return app
 
-    def serve(self) -> None:
-        """Run until SIGINT/SIGTERM (uvicorn handles the signals and runs the lifespan)."""
+    def serve(self, stop_limit_s: int = SERVICE_STOP_LIMIT_S) -> None:
+        """Run until SIGINT/SIGTERM (uvicorn handles the signals and runs the lifespan); a stop that has not
+        ended the process ``stop_limit_s`` after the signal ends it (``services.common.stopping``)."""
         config = uvicorn.Config(self.app, host=self.host, port=self.port, log_level="warning", access_log=False)
-        uvicorn.Server(config).run()
+        StopLimitedServer(config, stop_limit_s).run()
+
+
+class StopLimitedServer(uvicorn.Server):
+    """uvicorn's server, which on its first stop signal arms the end of a stop that hangs."""
+
+    def __init__(self, config: uvicorn.Config, stop_limit_s: int):
+        super().__init__(config)
+        self.stop_limit_s = stop_limit_s
+
+    def handle_exit(self, sig, frame) -> None:
+        if not self.should_exit:
+            end_if_stop_hangs(self.stop_limit_s)
+        super().handle_exit(sig, frame)
 
 
 class _GuardFactory:

@@ -56,7 +56,7 @@ def test_a_killed_demo_takes_its_processes_with_it(demo_factory):
     assert len(pids) == 6 and all(pids)
     demo.proc.kill()  # SIGKILL: the supervisor cannot stop anything itself
     demo.proc.wait(10)
-    deadline = time.monotonic() + 30  # each child shuts down on its SIGTERM; on a loaded machine that took over 15 s once
+    deadline = time.monotonic() + 30  # each child shuts down on its SIGTERM, or ends itself 8 s later if its stop hangs (stopping.py)
     while any(map(alive, pids)) and time.monotonic() < deadline:
         time.sleep(0.2)
     orphans = [p for p in pids if alive(p)]
