@@ -182,7 +182,8 @@ class CaptureCore:
         (``_showing``): the race of someone standing still shows their colours there; one left on the ghost
         of someone who went shows the room, and the background holds more of its colours than the frame
         (a race born beside a person walking off that slid back onto their ghost, and counted the slide
-        as a walk).  Colour ghosts keep their own rule (a blob at least half inside the box of a race that
+        as a walk).  One whose colours cannot say (``_settled_by``) keeps no outline ghost out where a race
+        that has not walked is too.  Colour ghosts keep their own rule (a blob at least half inside the box of a race that
         went somewhere is not judged): a still part of someone before something of their colours (legs
         before a sofa of their shirt's) shows little of them there too.  The races the detector names (their
         colours the room's on what would otherwise be someone's colour ghost in their box) go out with the
@@ -202,13 +203,36 @@ class CaptureCore:
             walked = [m for m in models if not m.still]
             unseen = [m for m in walked if not greyscale and not self._seen(m, mask, out)]
             ids = {m.race for m in unseen}
-            self._settled = self._tracked_area([m for m in walked if m.race not in ids], mask.shape)
+            self._settled = self._settled_by([m for m in walked if m.race not in ids], models, mask.shape, out, greyscale)
             if not greyscale and self.params.colour_ghost_ratio > 0:  # to name those that keep an outline ghost with the room's colours
                 self._walkers, self._walker_ids = self._coloured([m for m in walked if m.race not in ids], mask.shape)
             if unseen:  # what in their boxes shows their colours may be them still (a fallen person beside a ghost)
                 kept = self._showing(unseen, mask, out)
                 if kept is not None:
                     self._settled = kept if self._settled is None else self._settled | kept
+
+    def _settled_by(self, walkers: list[ColourModel], models: list[ColourModel], shape: tuple[int, int],
+                    out: MaskFrame, greyscale: bool) -> np.ndarray | None:
+        """Where outline ghosts do not heal: the boxes of ``walkers`` (races that walked and that nothing says are
+        on a ghost), less, for those whose colours cannot say whether they are on a person here (none learnt yet,
+        or none applied in this view: ``_seen``'s benefit of the doubt), where a race that has not walked and has
+        no colours of its own either is (``still``, no boxes: confirmed, perhaps born on a ghost, its colours
+        rejected as the room's).  Two races claim those pixels, and the walker's box is no sign that they are a
+        person's: the outline decides.  A race that walked off tom as he set off and stopped on the line of sight
+        through the ghost of where he stood, its colours not learnt, held that ghost (and the race born on it) in
+        its box for 8 s (stand-restart-go@5 seed 5).  Not on a greyscale frame (no race is judged by colours
+        there, and every race on it would be claimed), nor for a walker that is lying (a fallen person whose
+        clothes match the floor: their blob may pass for a ghost's, and they must stay seen)."""
+        claimed = self._tracked_area([m for m in models if m.still and not m.boxes], shape) if not greyscale else None
+        if claimed is None:
+            return self._tracked_area(walkers, shape)
+        doubted = {m.race for m in walkers if not m.lying and (not m.boxes or m.race not in out.colour)}
+        settled = self._tracked_area([m for m in walkers if m.race not in doubted], shape)
+        theirs = self._tracked_area([m for m in walkers if m.race in doubted], shape)
+        if theirs is not None:
+            theirs &= ~claimed
+            settled = theirs if settled is None else settled | theirs
+        return settled if settled is not None and settled.any() else None
 
     def _coloured(self, models: list[ColourModel], shape: tuple[int, int]) -> tuple[list | None, list[int]]:
         """Of ``models``, those with valid colours (at most ``max_races``): each one's HSV boxes and where it is

@@ -69,6 +69,7 @@ BOX = (-(2**16), 2**16)
 COLOUR_MODEL_FIELDS: dict[str, tuple[Any, tuple[float, float] | None]] = {
     "race": (int, (0, 2**31)), "boxes": (list[list[int]], (0, 255)), "roi": (dict[str, list[int]], BOX),
     "person": (dict[str, list[int]], BOX), "still": (bool, None), "travelled": (bool, None),
+    "lying": (bool, None),
 }
 
 
@@ -101,6 +102,8 @@ class ColourModel:
     have been born on a ghost, so capture's outline ghosts may heal under it (a race that walked is a person).
     ``travelled``: it walked somewhere (``body.travelled_m``): capture looks for the ghosts of its
     colours away from where it is (colour ghosts).
+    ``lying``: the race is someone lying down (the tracker's body model): capture keeps outline ghosts out
+    of their box whatever else claims it (a fallen person whose clothes match the floor is not healed away).
     """
 
     race: int
@@ -109,6 +112,7 @@ class ColourModel:
     person: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)  # camera -> (x0, y0, x1, y1)
     still: bool = False
     travelled: bool = False
+    lying: bool = False
 
     def to_dict(self) -> dict:
         d = {"race": self.race, "boxes": [list(b) for b in self.boxes], "roi": {k: list(v) for k, v in self.roi.items()}}
@@ -118,6 +122,8 @@ class ColourModel:
             d["still"] = True
         if self.travelled:
             d["travelled"] = True
+        if self.lying:
+            d["lying"] = True
         return d
 
     @classmethod
@@ -129,14 +135,15 @@ class ColourModel:
             race = int(d["race"])
             still = d.get("still", False)
             travelled = d.get("travelled", False)
+            lying = d.get("lying", False)
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise DecodeError(f"colour model: {exc}") from None
         if any(len(b) != 6 for b in boxes) or any(len(r) != 4 for r in (*roi.values(), *person.values())):
             raise DecodeError("colour model: boxes need 6 values and rois 4")
-        for name, flag in (("still", still), ("travelled", travelled)):
+        for name, flag in (("still", still), ("travelled", travelled), ("lying", lying)):
             if not isinstance(flag, bool):
                 raise DecodeError(f"colour model: {name} must be true or false, got {flag!r}")
-        return cls(race, boxes, roi, person, still, travelled)  # type: ignore[arg-type]
+        return cls(race, boxes, roi, person, still, travelled, lying)  # type: ignore[arg-type]
 
 
 @dataclass

@@ -586,7 +586,7 @@ class TrackerCore:
         speed = np.hypot(self.races.velocity[:, 0], self.races.velocity[:, 1])
         for r, v in zip(self.races.info, speed):
             if r.colour is not None:
-                r.colour.person, r.colour.still, r.colour.travelled = r.person, not r.walked, r.travelled
+                r.colour.person, r.colour.still, r.colour.travelled, r.colour.lying = r.person, not r.walked, r.travelled, r.lying
                 out.append(r.colour)
             elif r.confirmed and r.person:
                 # with no colours to name it by, a race that walked but did not travel, is not walking now and is not
@@ -594,7 +594,7 @@ class TrackerCore:
                 # a restart, which fell back onto their ghost, kept it from healing (stand-restart-go@5 seed 3: 17 s);
                 # someone walking in is walking (outline healing under them, before they travelled, left a duplicate)
                 still = not (r.walked and (r.travelled or r.lying or v >= self.p.body.walking_speed))
-                out.append(ColourModel(r.id, [], {}, dict(r.person), still, r.travelled))
+                out.append(ColourModel(r.id, [], {}, dict(r.person), still, r.travelled, r.lying))
         return out
 
 

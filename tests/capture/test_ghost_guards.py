@@ -264,3 +264,106 @@ def test_a_race_that_walked_along_a_ghost_with_the_rooms_colours_is_named_by_its
     assert named_at is not None and named_at <= leave + int(2 * FPS)
     assert cover[named_at] > 0.1  # nothing healed for the named race
     assert max(cover[i] for i in range(answered + 1, leave + int(4 * FPS))) < 0.02, (named_at, cover)
+
+
+def _widened(box: tuple[int, int, int, int], by: int) -> tuple[int, int, int, int]:
+    return box[0] - by, box[1] - by, box[2] + by, box[3] + by
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_ghost_claimed_by_a_race_that_has_not_walked_heals_in_the_box_of_a_walker_no_colours_judge(seed):
+    """T stands through start-up (the background holds them) and walks off, their race following them, its
+    colours not learnt yet (so colour ghosts cannot tell T's ghost: outline ghosts must).  A race that has not
+    walked (born on T's ghost) is on the ghost, and the box of a race that walked and went somewhere covers the
+    ghost too: someone nearer the camera on the same line of sight, or a race that walked off T and stopped
+    there.  Its colours cannot say whether it is on a person (none learnt yet), and two races claim the ghost's
+    pixels (the one on the ghost has no colours either: confirmed, its colours rejected as the room's): the
+    walker's box keeps no outline ghost there, and the ghost heals within 2 s."""
+    room = Room(seed=seed)
+    t_at = Person(x=100, y=215)
+    core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS)
+    ghost_px = room.render([t_at])[1] > 0
+    ghost_box = box_of(ghost_px)
+    leave = int(4 * FPS)
+    cover = {}
+    for i in range(leave + int(4 * FPS)):
+        img, labels = room.render([Person(x=100 + 3 * max(0, i - leave), y=215)])
+        models = None
+        if i > leave + 3:
+            across = _widened(ghost_box, 12)
+            walker = ColourModel(2, [], {}, {"cam": across}, still=False, travelled=True)
+            follows = ColourModel(1, [], {}, {"cam": box_of(labels > 0)}, still=False, travelled=True)
+            models = [follows, walker, ColourModel(3, [], {}, {"cam": ghost_box}, still=True)]
+        m = core.process(img, i / FPS, i, models)
+        cover[i] = (m.motion & ghost_px & (labels == 0)).mean() / ghost_px.mean()
+    assert cover[leave + 8] > 0.3  # T went: their ghost shows
+    assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02, cover
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_someone_standing_still_whose_colours_show_keeps_their_box_where_a_race_that_has_not_walked_is(seed):
+    """P walked in and stands still; their race (P's colours, which show on P: nothing says it is on a ghost) is
+    on them, and a race that has not walked was born on P's legs.  P's race keeps its whole box, where the other
+    race is too: P stays in the mask."""
+    room = Room(seed=seed)
+    her = Person(x=100, y=215, shirt=(200, 60, 40))
+    params = CaptureParams(bootstrap_s=2.0)
+    det = Recording(params)
+    core = CaptureCore(params, "cam", (320, 240), fps=FPS, detector=det)
+    her_px = room.render([her])[1] > 0
+    box = box_of(her_px)
+    legs = (box[0], (box[1] + box[3]) // 2, box[2], box[3])
+    arrive = int(3 * FPS)
+    for i in range(arrive + int(3 * FPS)):
+        people = [Person(x=100 - 6 * max(0, arrive - i), y=215, shirt=her.shirt)] if i >= arrive - 10 else []
+        img, _ = room.render(people)
+        models = [walked(1, her, box), ColourModel(2, [], {}, {"cam": legs}, still=True)] if i >= arrive else None
+        m = core.process(img, i / FPS, i, models)
+    assert (m.motion & her_px).mean() / her_px.mean() > 0.5
+    assert det.settled is not None and bool(det.settled[her_px].all())
+
+
+RUG = (60, 70, 160)  # a striped rug's stripes, and the clothes of the one who falls on it
+
+
+def _rug_room(seed: int) -> Room:
+    room = Room(seed=seed)
+    for x in range(60, 230, 8):  # vertical stripes 4 px wide: a textured floor, whose edges outline a blob of its colour
+        room.background[205:238, x:x + 4] = RUG
+        room.background[205:238, x + 4:x + 8] = (150, 150, 150)
+    return room
+
+
+@pytest.mark.parametrize("case", ["lying, no colours yet", "a greyscale camera"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_someone_lying_on_a_rug_of_their_colours_stays_seen_where_a_race_that_has_not_walked_is_too(seed, case):
+    """P, dressed in the colours of a striped rug, walks in and lies still on it; P's race (no colours learnt yet:
+    they are the rug's) is on them, lying, and a race that has not walked, with no colours either, is over them
+    too.  P's blob ends inside them where their clothes match the stripes, and its outline is then more an edge
+    of the rug than of the frame: only P's box keeps it from healing as an outline ghost.  It does, lying (or on
+    a greyscale camera, where no race is judged by its colours): P keeps as much of the mask as with no other
+    race there."""
+    def cover(claimed: bool) -> float:
+        room = _rug_room(seed)
+        her = Person(x=100, y=230, shirt=RUG, trousers=RUG, lying=(90, 20))
+        core = CaptureCore(CaptureParams(bootstrap_s=2.0), "cam", (320, 240), fps=FPS, colour=case != "a greyscale camera")
+        her_px = room.render([her])[1] > 0
+        box = box_of(her_px)
+        arrive = int(3 * FPS)
+        seen = []
+        for i in range(arrive + int(5 * FPS)):
+            people = [her] if i >= arrive else [Person(x=100 - 6 * (arrive - i), y=215, shirt=RUG, trousers=RUG)] if i >= arrive - 10 else []
+            img, _ = room.render(people)
+            models = None
+            if i >= arrive:
+                models = [ColourModel(1, [], {}, {"cam": box}, still=False, travelled=True, lying=case != "a greyscale camera")]
+                if claimed:
+                    models.append(ColourModel(2, [], {}, {"cam": box}, still=True))
+            m = core.process(img, i / FPS, i, models)
+            if i >= arrive + 15:
+                seen.append((m.motion & her_px).mean() / her_px.mean())
+        return min(seen)
+
+    alone = cover(False)
+    assert alone > 0.3
+    assert cover(True) >= alone - 0.02

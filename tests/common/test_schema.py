@@ -67,6 +67,11 @@ def test_track_and_alarm_messages_validate_content():
     assert "travelled" not in still.to_dict()
     with pytest.raises(DecodeError, match="travelled"):
         decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "travelled": 1}])))
+    lying = ColourModel(7, [], {}, {"cam1": (10, 20, 90, 60)}, lying=True)  # someone lying down: capture keeps their box
+    assert decode(encode(ColourModels(room="r", races=[lying.to_dict()]))).models() == [lying]
+    assert "lying" not in went.to_dict()
+    with pytest.raises(DecodeError, match="lying must be true or false, got 0"):
+        decode(encode(ColourModels(room="r", races=[{"race": 3, "boxes": [], "lying": 0}])))
 
 
 def test_the_ghosts_capture_healed_travel_as_boxes_and_bad_boxes_are_named():

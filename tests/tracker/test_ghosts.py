@@ -241,11 +241,14 @@ def test_a_race_with_no_colours_that_walked_only_where_it_is_is_still_for_outlin
     (model,) = [m for m in tracker.colour_models() if m.race == info.id]
     assert not model.boxes and model.person == info.person
     assert model.still == (case in ("not walked", "walked only there"))
+    assert model.lying == case.endswith("lying")  # capture keeps a lying person's box whatever else claims it
 
 
-def test_someone_who_stood_through_a_restart_and_walked_off_leaves_no_phantom():
-    """stand-restart-go from 5 s, seed 3: rose and tom stand still while the cameras start and walk off at 14
-    and 22 s.  A race born on tom as he set off fell back onto his ghost (it had walked with him, so capture
-    kept the ghost for it) and a second stood where the rays through that ghost crossed tom's: a phantom of
-    16.7 s.  No phantom over 2 s, and no fall alarm."""
-    _restart_leaves_no_phantom("stand-restart-go", 40.0, 5.0, None, seed=3)
+@pytest.mark.parametrize("seed", [3, 5])
+def test_someone_who_stood_through_a_restart_and_walked_off_leaves_no_phantom(seed):
+    """stand-restart-go from 5 s: rose and tom stand still while the cameras start and walk off.  Seed 3: a race
+    born on tom as he set off fell back onto his ghost (it had walked with him, so capture kept the ghost for it)
+    and a second stood where the rays through that ghost crossed tom's: a phantom of 16.7 s.  Seed 5: a race born
+    on tom as he set off stopped on the line of sight through his ghost in two views, its colours not learnt, and
+    its box kept the ghost (and the race born on it) for 8 s.  No phantom over 2 s, and no fall alarm."""
+    _restart_leaves_no_phantom("stand-restart-go", 40.0, 5.0, None, seed=seed)
