@@ -292,16 +292,25 @@ class Service:
 
 
 class StopLimitedServer(uvicorn.Server):
-    """uvicorn's server, which on its first stop signal arms the end of a stop that hangs."""
+    """uvicorn's server, which on its first stop signal arms the end of a stop that hangs, and, when it ends
+    otherwise (its port taken: uvicorn exits after the lifespan opened the bus), the end of an exit that hangs."""
 
     def __init__(self, config: uvicorn.Config, stop_limit_s: int):
         super().__init__(config)
         self.stop_limit_s = stop_limit_s
+        self.armed = False
 
     def handle_exit(self, sig, frame) -> None:
-        if not self.should_exit:
-            end_if_stop_hangs(self.stop_limit_s)
+        if not self.armed:
+            self.armed = end_if_stop_hangs(self.stop_limit_s)
         super().handle_exit(sig, frame)
+
+    def run(self, sockets=None) -> None:
+        try:
+            super().run(sockets)
+        finally:
+            if not self.armed:
+                self.armed = end_if_stop_hangs(self.stop_limit_s)
 
 
 class _GuardFactory:
