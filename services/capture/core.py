@@ -182,9 +182,9 @@ class CaptureCore:
         (``_showing``): the race of someone standing still shows their colours there; one left on the ghost
         of someone who went shows the room, and the background holds more of its colours than the frame
         (a race born beside a person walking off that slid back onto their ghost, and counted the slide
-        as a walk).  One whose colours cannot say (``_settled_by``) keeps no outline ghost out where a race
-        that has not walked is too.  Colour ghosts keep their own rule (a blob at least half inside the box of a race that
-        went somewhere is not judged): a still part of someone before something of their colours (legs
+        as a walk).  One whose colours cannot say keeps no outline ghost out where a race that has not walked
+        and has no colours either is too (``_settled_by``).  Colour ghosts keep their own rule (a blob at least
+        half inside the box of a race that went somewhere is not judged): a still part of someone before something of their colours (legs
         before a sofa of their shirt's) shows little of them there too.  The races the detector names (their
         colours the room's on what would otherwise be someone's colour ghost in their box) go out with the
         masks (``MaskFrame.room_colours``), for the tracker to judge."""
@@ -203,9 +203,10 @@ class CaptureCore:
             walked = [m for m in models if not m.still]
             unseen = [m for m in walked if not greyscale and not self._seen(m, mask, out)]
             ids = {m.race for m in unseen}
-            self._settled = self._settled_by([m for m in walked if m.race not in ids], models, mask.shape, out, greyscale)
+            seen = [m for m in walked if m.race not in ids]
+            self._settled = self._settled_by(seen, models, mask.shape, out, greyscale)
             if not greyscale and self.params.colour_ghost_ratio > 0:  # to name those that keep an outline ghost with the room's colours
-                self._walkers, self._walker_ids = self._coloured([m for m in walked if m.race not in ids], mask.shape)
+                self._walkers, self._walker_ids = self._coloured(seen, mask.shape)
             if unseen:  # what in their boxes shows their colours may be them still (a fallen person beside a ghost)
                 kept = self._showing(unseen, mask, out)
                 if kept is not None:

@@ -34,8 +34,8 @@ from . import buspolicy, keys, secrets
 from .bus import Bus
 from .config.site import BusConfig, Site
 from .httpguard import Guard, site_hosts
-from .stopping import SERVICE_STOP_LIMIT_S, end_if_stop_hangs
 from .messages import ServiceStatus
+from .stopping import SERVICE_STOP_LIMIT_S, end_if_stop_hangs
 from .workers import Supervisor, Worker, beat
 
 log = logging.getLogger(__name__)

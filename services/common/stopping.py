@@ -5,8 +5,9 @@ Under docker or the demo's supervisor something SIGKILLs such a process in the e
 the demo after 8 s), but when the supervisor itself was killed nothing would: a demo SIGKILLed on a loaded
 machine once left a child that had not exited 30 s after its parent-death SIGTERM.  So on a stop signal the
 process arms SIGALRM with its default action, which ends it even inside zenoh; a service whose server
-ends otherwise (its port taken, after the lifespan opened the bus) arms it for its exit too.  Nothing is lost by that: the
-alarm store, the outboxes and the notification log are durable, and a restart takes up what was due.
+ends otherwise (its port taken, after the lifespan opened the bus) arms it for its exit too.  Nothing is
+lost by that: the alarm store, the outboxes and the notification log are durable, and a restart takes up
+what was due.
 
 Imports nothing heavy: the router uses it too (``services.common.routercli``).
 """
