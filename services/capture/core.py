@@ -224,7 +224,8 @@ class CaptureCore:
         its box for 8 s (stand-restart-go@5 seed 5).  Not on a greyscale frame (no race is judged by colours
         there, and every race on it would be claimed), nor for a walker that is lying (a fallen person whose
         clothes match the floor: their blob may pass for a ghost's, and they must stay seen)."""
-        claimed = self._tracked_area([m for m in models if m.still and not m.boxes], shape) if not greyscale else None
+        claimers = [] if greyscale else [m for m in models if m.still and not m.boxes]
+        claimed = self._tracked_area(claimers, shape) if claimers else None  # (most frames: no mask to build)
         if claimed is None:
             return self._tracked_area(walkers, shape)
         doubted = {m.race for m in walkers if not m.lying and (not m.boxes or m.race not in out.colour)}
