@@ -15,7 +15,7 @@ hull it saturates in every camera) and sets each race's posture:
 - low (top under ``lying_max_top_m``): a **body lying down**, from the hull's cells at several
   depths under the top (``lying_body``): its box, torso point, head end and height, held for a
   moment when a frame misses it;
-- where they last **stood** and **sat up** (which tell the feet and the head of a body found soon after).
+- where they last **stood** (which tells the feet of a body found soon after).
 
 ``BodyModel.point`` turns that into the published point.  Every parameter is in
 ``BodyParams`` (the site's ``rooms[].tracker.body``); docs/TRACKER.md explains each mechanism.
@@ -31,26 +31,23 @@ from .races import RaceInfo, Races
 
 def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float = 0.0,
                head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None,
-               guess_near: np.ndarray | None = None, flip: bool = False, upper_near: np.ndarray | None = None,
-               min_aspect: float | None = None) -> tuple | None:
+               guess_near: np.ndarray | None = None, flip: bool = False) -> tuple | None:
     """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
     is not kept from frame to frame) of a body lying down from the cells ``xy``
     (n, 2) of its hull (a grid of ``p.probe_step_m``), each weighted by the levels it fills (n,);
-    None when the cells are not a long body (``p.lying_min_length_m`` long, ``min_aspect``, by default
-    ``p.lying_min_aspect``, times as long as wide).  The torso is placed as on a body at least ``min_length`` long (the person's
+    None when the cells are not a long body (``p.lying_min_length_m`` long, ``p.lying_min_aspect`` times
+    as long as wide).  The torso is placed as on a body at least ``min_length`` long (the person's
     stature, when known: the cells of one end may be hidden or taken by someone beside them).
 
     Which end is the head: the end within ``head_keep_m`` of ``head_near`` (where it was
     last frame: the body has not moved), or nearer it by ``feet_margin_m`` with ``head_near``
-    on the body's axis (the cells of the head's end are missed this frame: ``head_near`` is kept); else the end further from ``feet_near`` (where the
-    person last stood: a fall topples about the feet) when the other is within
-    ``feet_near_m`` of it and the two differ by ``feet_margin_m``; else the end on the side of
-    ``upper_near`` (where the upper body of someone who sat up last was, over 1 m: they lay back) when
-    it is ``upper_margin_m`` off the middle; else the end nearer the peak of the profile along the body (its
-    bulk, chest and hips, is nearer the head than the feet; a hull from two views is too coarse
-    for that, hence the other two first).  The profile's choice holds to ``guess_near`` (its
-    choice last frame) unless ``flip`` (it has disagreed for a while): a frame's profile is noisy;
-    and, as a known head end, it is kept where the cells end well short of it.
+    on the body's axis (the cells of the head's end are missed this frame); else the end further
+    from ``feet_near`` (where the person last stood: a fall topples about the feet) when the other
+    is within ``feet_near_m`` of it and the two differ by ``feet_margin_m``; else the end nearer
+    the peak of the profile along the body (its bulk, chest and hips, is nearer the head than the
+    feet; a hull from two views is too coarse for that, hence the other two first).  The
+    profile's choice holds to ``guess_near`` (its choice last frame) unless ``flip`` (it has
+    disagreed for a while): a frame's profile is noisy.
 
     Returns (torso, box, head end or None, the profile's guess or None, whether this frame's
     profile disagreed with ``guess_near``)."""
@@ -63,11 +60,10 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
     a, b = d @ axis, d @ across
     lo, hi = np.percentile(a, [1, 99])
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
-    if length < p.lying_min_length_m or length < (p.lying_min_aspect if min_aspect is None else min_aspect) * width:
+    if length < p.lying_min_length_m or length < p.lying_min_aspect * width:
         return None
     ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
     sign = 0.0  # +1: the head is at the hi end
-    kept = None
 
     def _end_of(point: np.ndarray) -> float:
         # +1 / -1: the body's end where point is, or whose cells were missed this frame (the end nearer it, with
@@ -78,24 +74,12 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
             return 1.0 if d[1] < d[0] else -1.0
         return 0.0
 
-    def _short_of(point: np.ndarray, sign: float) -> bool:  # the cells end head_short_m short of point, on the sign's end
-        return sign * float((point - ends[1 if sign > 0 else 0]) @ axis) > p.head_short_m
-
     if head_near is not None:
         sign = _end_of(head_near)
-        if sign:
-            # cells that end well short of it missed the head's end this frame: the head stays (taking such
-            # an end for the head, it crept toward the feet and stayed there: day-in-the-flat's bed, 28 cm)
-            kept = head_near if _short_of(head_near, sign) else None
     if not sign and feet_near is not None:
         d = np.linalg.norm(ends - feet_near, axis=1)
         if abs(d[0] - d[1]) > p.feet_margin_m and d.min() < p.feet_near_m:
             sign = 1.0 if d[0] < d[1] else -1.0
-    middle = 0.5 * (lo + hi)
-    if not sign and upper_near is not None:
-        off = float((upper_near - m) @ axis) - middle
-        if abs(off) >= p.upper_margin_m:
-            sign = 1.0 if off > 0 else -1.0
     known, disagrees = bool(sign), False
     if not sign:
         edges = np.arange(lo, hi + p.profile_bin_m, p.profile_bin_m)
@@ -106,21 +90,12 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
         if held:
             disagrees = held != sign
             sign = sign if flip else held
-            # the profile's head end is kept as a known one is (day-in-the-flat's evening bed: the cells
-            # reached her head on the pillow in one frame as she lay back, then ended 0.5 m short, 28 cm)
-            kept = guess_near if sign == held and _short_of(guess_near, sign) else None
-    if kept is not None:  # the cells of the head's end are missed, but where the head is is known: the body reaches it
-        k = float((kept - m) @ axis)
-        lo, hi = (lo, max(hi, k - step / 2)) if sign > 0 else (min(lo, k + step / 2), hi)
-        length, middle = hi - lo + step, 0.5 * (lo + hi)
     # from the head end, and from the feet, as on a body of the person's length: the mean of the two
     # halves the error when the cells of one end are missing (hidden, or not different from the floor)
-    torso = m + (middle + sign * (0.5 - p.lying_torso_fraction) * max(length, min_length)) * axis
+    torso = m + (0.5 * (lo + hi) + sign * (0.5 - p.lying_torso_fraction) * max(length, min_length)) * axis
     margin = step / 2 + p.body_margin_m
-    reach = xy if kept is None else np.vstack([xy, kept])
-    end = ends[1 if sign > 0 else 0]
-    head = end if kept is None else kept
-    return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
+    head = ends[1 if sign > 0 else 0]
+    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
 
 
 def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False) -> float:
@@ -268,14 +243,6 @@ class BodyModel:
                 info.stood = (races.position[r, :2] if info.centre is None else info.centre).copy()
                 info.stood_t = t
                 info.head = info.guess = None
-            if standing:
-                info.sat, info.sat_since = None, None
-            elif info.top >= p.upright_min_top_m and r not in bodies:  # sitting up (or lying back: the upper body over 1 m)
-                # since when: a body lying down found after the last such frame broke the spell (a lying body missed
-                # for a few frames on a high sofa is not someone who sat up for the 17 s since they sat down)
-                broken = info.body_seen is not None and info.body_seen[0] > info.sat_t
-                info.sat_since = t if info.sat_since is None or broken else info.sat_since
-                info.sat, info.sat_t = races.position[r, :2].copy(), t
         self._update_seats(t, dt, weights, speed, bodies, count)
 
     def _update_seats(self, t: float, dt: float, a: np.ndarray, speed: np.ndarray, bodies: dict, count: int) -> None:
@@ -489,17 +456,8 @@ class BodyModel:
                 stature = info.stature if info.stature_samples >= p.stature_min_samples else p.default_stature_m
                 # where they stood tells the feet after a fall (down within seconds), not after lying down on a bed
                 stood = info.stood if info.stood is not None and t - info.stood_t <= p.topple_s else None
-                # someone who sat up and lay back (on a sofa or a bed) has their head where their upper body went
-                sat = (info.sat if stood is None and info.sat is not None and info.sat_t - info.sat_since >= p.sat_s
-                       and t - info.sat_t <= p.recline_s else None)
-                # a body found in the last hold_s on furniture (its top over lying_top_m) is kept a little wider: on a
-                # sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body and its aspect
-                # flickers across the limit (on the floor every view sees the body; someone getting up off it, their
-                # legs healed into the background, leaves a short wide hull that is not a body any more)
-                kept = info.body_found_within(t, p.hold_s) and (info.body_top or 0.0) >= p.lying_top_m
                 body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
-                                  info.guess, info.guess_against >= p.guess_flip_frames, sat,
-                                  p.lying_keep_aspect if kept else p.lying_min_aspect)
+                                  info.guess, info.guess_against >= p.guess_flip_frames)
                 if body is not None:
                     out[int(probe[j])] = (*body, float(z_mid[k]))
             todo = np.asarray(again, int)

@@ -453,7 +453,7 @@ class TrackerCore:
                     setattr(by_id[st], name, getattr(by_id[g], name))
             # and that a body lying down was found (the lying probe's limit: not where, which end is the head, the one that
             # stays tells from its own probe)
-            for group in (("head",), ("stood", "stood_t"), ("sat", "sat_since", "sat_t"), ("body_seen", "body_top")):
+            for group in (("head",), ("stood", "stood_t"), ("body_seen", "body_top")):
                 if getattr(by_id[st], group[0]) is None and getattr(by_id[g], group[0]) is not None:
                     for name in group:
                         setattr(by_id[st], name, getattr(by_id[g], name))

@@ -69,8 +69,7 @@ class BodyParams(Model):
     lying_depths_m: tuple[float, ...] = Field((0.08, 0.16, 0.24, 0.32, 0.4), min_length=1, description="... at these depths under its top.")
     lying_min_area_m2: float = Field(0.1, ge=0.0, description="A body's cells per level under this: a view is cut, leave it (or a pair of views) out.")
     lying_min_length_m: float = Field(1.0, gt=0.0, description="A body lying down is this long at least ...")
-    lying_min_aspect: float = Field(2.5, gt=1.0, description="... and this many times as long as wide ...")
-    lying_keep_aspect: float = Field(2.0, gt=1.0, description="... or this many, for a race whose body was found in the last hold_s on furniture (top over lying_top_m: on a sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body, and the aspect flickers across lying_min_aspect; on the floor every view sees the body).")
+    lying_min_aspect: float = Field(2.5, gt=1.0, description="... and this many times as long as wide.")
     lying_length_of_stature: float = Field(0.92, gt=0.0, le=1.0, description="The hull of a body lying down is this fraction of the person's stature long (feet, head): the torso is placed as on a body this long.")
     body_margin_m: float = Field(0.15, ge=0.0, description="A lying body's box (where no other race is born) reaches this far beyond its cells.")
     rival_above_m: float = Field(0.25, ge=0.0, description="A race whose top is this much higher than a lying one's is someone else beside the body ...")
@@ -83,12 +82,8 @@ class BodyParams(Model):
 
     # ------------------------------------------------------------------ lying down: which end is the head
     head_keep_m: float = Field(0.4, gt=0.0, description="The head end stays where it was when an end of the body is this close to it ...")
-    head_short_m: float = Field(0.2, ge=0.0, description="... and is kept when the cells end this much short of it (the head's end missed), not moved in.")
     feet_margin_m: float = Field(0.5, ge=0.0, description="The feet are at the end nearer where the person stood, when nearer by this much ...")
     topple_s: float = Field(2.5, ge=0.0, description="... if the body is found this soon after they stood (a fall; lying down on a bed takes longer) ...")
     feet_near_m: float = Field(0.6, ge=0.0, description="... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere).")
-    sat_s: float = Field(1.0, ge=0.0, description="Someone whose top stayed between upright_min_top_m and standing_fraction of their stature this long sat up ...")
-    recline_s: float = Field(3.0, ge=0.0, description="... and a body found this soon after: they lay back, and the head is at the end their upper body went to ...")
-    upper_margin_m: float = Field(0.1, ge=0.0, description="... where it last was at least this far from the middle of the body.")
     profile_bin_m: float = Field(0.1, gt=0.0, description="Otherwise the head is the end nearer the bulk of the body: bins of the profile along it.")
     guess_flip_frames: int = Field(15, ge=1, description="Frames the profile must disagree with its earlier choice before it changes its mind.")
