@@ -41,13 +41,14 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
 
     Which end is the head: the end within ``head_keep_m`` of ``head_near`` (where it was
     last frame: the body has not moved), or nearer it by ``feet_margin_m`` with ``head_near``
-    on the body's axis (the cells of the head's end are missed this frame); else the end further
-    from ``feet_near`` (where the person last stood: a fall topples about the feet) when the other
-    is within ``feet_near_m`` of it and the two differ by ``feet_margin_m``; else the end nearer
-    the peak of the profile along the body (its bulk, chest and hips, is nearer the head than the
-    feet; a hull from two views is too coarse for that, hence the other two first).  The
+    on the body's axis (the cells of the head's end are missed this frame: ``head_near`` is kept); else the end
+    further from ``feet_near`` (where the person last stood: a fall topples about the feet) when the
+    other is within ``feet_near_m`` of it and the two differ by ``feet_margin_m``; else the end
+    nearer the peak of the profile along the body (its bulk, chest and hips, is nearer the head
+    than the feet; a hull from two views is too coarse for that, hence the other two first).  The
     profile's choice holds to ``guess_near`` (its choice last frame) unless ``flip`` (it has
-    disagreed for a while): a frame's profile is noisy.
+    disagreed for a while): a frame's profile is noisy; and, as a known head end, it is kept where
+    the cells end well short of it.
 
     Returns (torso, box, head end or None, the profile's guess or None, whether this frame's
     profile disagreed with ``guess_near``)."""
@@ -64,6 +65,7 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
         return None
     ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
     sign = 0.0  # +1: the head is at the hi end
+    kept = None
 
     def _end_of(point: np.ndarray) -> float:
         # +1 / -1: the body's end where point is, or whose cells were missed this frame (the end nearer it, with
@@ -74,8 +76,15 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
             return 1.0 if d[1] < d[0] else -1.0
         return 0.0
 
+    def _short_of(point: np.ndarray, sign: float) -> bool:  # the cells end head_short_m short of point, on the sign's end
+        return sign * float((point - ends[1 if sign > 0 else 0]) @ axis) > p.head_short_m
+
     if head_near is not None:
         sign = _end_of(head_near)
+        if sign:
+            # cells that end well short of it missed the head's end this frame: the head stays (taking such
+            # an end for the head, it crept toward the feet and stayed there: day-in-the-flat's bed, 28 cm)
+            kept = head_near if _short_of(head_near, sign) else None
     if not sign and feet_near is not None:
         d = np.linalg.norm(ends - feet_near, axis=1)
         if abs(d[0] - d[1]) > p.feet_margin_m and d.min() < p.feet_near_m:
@@ -90,12 +99,21 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
         if held:
             disagrees = held != sign
             sign = sign if flip else held
+            # the profile's head end is kept as a known one is (day-in-the-flat's evening bed: the cells
+            # reached her head on the pillow in one frame as she lay back, then ended 0.5 m short, 28 cm)
+            kept = guess_near if sign == held and _short_of(guess_near, sign) else None
+    middle = 0.5 * (lo + hi)
+    if kept is not None:  # the cells of the head's end are missed, but where the head is is known: the body reaches it
+        k = float((kept - m) @ axis)
+        lo, hi = (lo, max(hi, k - step / 2)) if sign > 0 else (min(lo, k + step / 2), hi)
+        length, middle = hi - lo + step, 0.5 * (lo + hi)
     # from the head end, and from the feet, as on a body of the person's length: the mean of the two
     # halves the error when the cells of one end are missing (hidden, or not different from the floor)
-    torso = m + (0.5 * (lo + hi) + sign * (0.5 - p.lying_torso_fraction) * max(length, min_length)) * axis
+    torso = m + (middle + sign * (0.5 - p.lying_torso_fraction) * max(length, min_length)) * axis
     margin = step / 2 + p.body_margin_m
-    head = ends[1 if sign > 0 else 0]
-    return torso, np.concatenate([xy.min(axis=0) - margin, xy.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
+    reach = xy if kept is None else np.vstack([xy, kept])
+    head = ends[1 if sign > 0 else 0] if kept is None else kept
+    return torso, np.concatenate([reach.min(axis=0) - margin, reach.max(axis=0) + margin]), head if known else None, None if known else head, disagrees
 
 
 def published_z(p: BodyParams, r: RaceInfo, z_mean: float, walking: bool = False) -> float:

@@ -133,20 +133,40 @@ def test_the_profiles_guess_of_the_head_holds_until_it_disagrees_for_a_while():
     assert np.linalg.norm(guess - feet) > 1.0 and abs(torso[0] - 2.0) < 0.06, (torso, guess)
 
 
-def test_the_head_end_stays_on_its_side_when_the_cells_of_its_end_are_missed_for_a_frame():
+def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame():
     """From two views the cells of the head's end come and go: the head end is the end nearer
-    where the head was (by half a metre, on the body's axis), and the torso moves by half of what
-    is missing, not all of it (the torso is placed as on a body of the person's length); a point
+    where the head was (by half a metre, on the body's axis), and where it was is kept, and the
+    body reaches it: the torso is where it was, not half of what is missing toward the feet (in
+    day-in-the-flat's bed the head's end came and went, and the point with it, 28 cm); a point
     off the axis (the body moved) is no guide."""
+    head = np.array([2.5, 1.0])
+    xy, w = _body_cells(0.0, head_cut_m=0.6)
+    flat = np.ones(len(xy))
+    torso, box, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, head_near=head)
+    assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05 and abs(torso[1] - 1.0) < 0.02, (torso, found)
+    assert box[2] > head[0]  # the body's box (what capture keeps out of its background) holds the head
+    _, _, found, *_ = lying_body(xy, flat, BODY, 0.92 * 1.6, head_near=head + [0.0, 0.6])
+    assert found is None
+    # cells short of the head by less than head_keep_m: the head stays too, it does not creep toward the feet
+    xy, _ = _body_cells(0.0, head_cut_m=0.35)
+    torso, _, found, *_ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, head_near=head)
+    assert np.array_equal(found, head) and abs(torso[0] - 2.0) < 0.05, (torso, found)
+
+
+def test_the_profiles_guess_of_the_head_end_is_kept_as_a_known_one_when_its_cells_are_missed():
+    """day-in-the-flat's evening bed: rose sat on the bed's edge too briefly for the sat-up rule
+    and lay back, so only the profile told her head end.  Her cells reached her head on the
+    pillow in one frame and ended 0.5 m short of it after: the profile's guess crept in with them
+    and the torso went 28 cm toward her feet for the 100 s she lay there.  The guess is kept as a
+    known head end is, and the body reaches it; a guess off the body's axis (it moved) is not."""
     head = np.array([2.5, 1.0])
     for cut in (0.35, 0.6):
         xy, _ = _body_cells(0.0, head_cut_m=cut)
-        torso, box, found, *_ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, head_near=head)
-        assert found is not None and abs(found[0] - (2.5 - cut)) < 0.05 and abs(found[1] - 1.0) < 0.02, (cut, found)
-        assert abs(torso[0] - 2.0) < cut / 2 + 0.05 and abs(torso[1] - 1.0) < 0.02, (cut, torso)
-        assert (box[:2] < xy.min(axis=0)).all() and (box[2:] > xy.max(axis=0)).all()
-    _, _, found, *_ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, head_near=head + [0.0, 0.6])
-    assert found is None
+        torso, box, found, guess, _ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, guess_near=head)
+        assert found is None and np.array_equal(guess, head) and abs(torso[0] - 2.0) < 0.05, (cut, torso, guess)
+        assert box[2] > head[0]
+    _, _, _, guess, _ = lying_body(xy, np.ones(len(xy)), BODY, 0.92 * 1.6, guess_near=head + [0.0, 0.6])
+    assert not np.array_equal(guess, head + [0.0, 0.6]), guess
 
 
 @pytest.fixture(scope="module")

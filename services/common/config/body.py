@@ -82,6 +82,7 @@ class BodyParams(Model):
 
     # ------------------------------------------------------------------ lying down: which end is the head
     head_keep_m: float = Field(0.4, gt=0.0, description="The head end stays where it was when an end of the body is this close to it ...")
+    head_short_m: float = Field(0.2, ge=0.0, description="... and is kept when the cells end this much short of it (the head's end missed), not moved in.")
     feet_margin_m: float = Field(0.5, ge=0.0, description="The feet are at the end nearer where the person stood, when nearer by this much ...")
     topple_s: float = Field(2.5, ge=0.0, description="... if the body is found this soon after they stood (a fall; lying down on a bed takes longer) ...")
     feet_near_m: float = Field(0.6, ge=0.0, description="... and this near (feet stay put in a fall; someone who tripped while walking last stood elsewhere).")
