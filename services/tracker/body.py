@@ -31,12 +31,12 @@ from .races import RaceInfo, Races
 
 def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float = 0.0,
                head_near: np.ndarray | None = None, feet_near: np.ndarray | None = None,
-               guess_near: np.ndarray | None = None, flip: bool = False) -> tuple | None:
+               guess_near: np.ndarray | None = None, flip: bool = False, min_aspect: float | None = None) -> tuple | None:
     """The torso x-y, the box and the head end (x-y; None when only the profile told it, which
     is not kept from frame to frame) of a body lying down from the cells ``xy``
     (n, 2) of its hull (a grid of ``p.probe_step_m``), each weighted by the levels it fills (n,);
-    None when the cells are not a long body (``p.lying_min_length_m`` long, ``p.lying_min_aspect`` times
-    as long as wide).  The torso is placed as on a body at least ``min_length`` long (the person's
+    None when the cells are not a long body (``p.lying_min_length_m`` long, ``min_aspect``, by default
+    ``p.lying_min_aspect``, times as long as wide).  The torso is placed as on a body at least ``min_length`` long (the person's
     stature, when known: the cells of one end may be hidden or taken by someone beside them).
 
     Which end is the head: the end within ``head_keep_m`` of ``head_near`` (where it was
@@ -61,7 +61,7 @@ def lying_body(xy: np.ndarray, w: np.ndarray, p: BodyParams, min_length: float =
     a, b = d @ axis, d @ across
     lo, hi = np.percentile(a, [1, 99])
     length, width = hi - lo + step, float(np.subtract(*np.percentile(b, [99, 1]))) + step
-    if length < p.lying_min_length_m or length < p.lying_min_aspect * width:
+    if length < p.lying_min_length_m or length < (p.lying_min_aspect if min_aspect is None else min_aspect) * width:
         return None
     ends = np.stack([m + (lo - step / 2) * axis, m + (hi + step / 2) * axis])
     sign = 0.0  # +1: the head is at the hi end
@@ -474,8 +474,14 @@ class BodyModel:
                 stature = info.stature if info.stature_samples >= p.stature_min_samples else p.default_stature_m
                 # where they stood tells the feet after a fall (down within seconds), not after lying down on a bed
                 stood = info.stood if info.stood is not None and t - info.stood_t <= p.topple_s else None
+                # a body found in the last hold_s on furniture (its top over lying_top_m) is kept a little wider: on a
+                # sofa against a wall the hull from the views left is 0.65-0.75 m wide for a 1.5 m body and its aspect
+                # flickers across the limit (on the floor every view sees the body; someone getting up off it, their
+                # legs healed into the background, leaves a short wide hull that is not a body any more)
+                kept = info.body_found_within(t, p.hold_s) and (info.body_top or 0.0) >= p.lying_top_m
                 body = lying_body(xy, w, p, p.lying_length_of_stature * stature, info.head, stood,
-                                  info.guess, info.guess_against >= p.guess_flip_frames)
+                                  info.guess, info.guess_against >= p.guess_flip_frames,
+                                  p.lying_keep_aspect if kept else p.lying_min_aspect)
                 if body is not None:
                     out[int(probe[j])] = (*body, float(z_mid[k]))
             todo = np.asarray(again, int)
