@@ -154,8 +154,8 @@ def test_the_head_end_is_kept_when_the_cells_of_its_end_are_missed_for_a_frame()
 
 
 def test_the_profiles_guess_of_the_head_end_is_kept_as_a_known_one_when_its_cells_are_missed():
-    """day-in-the-flat's evening bed: rose sat on the bed's edge too briefly for the sat-up rule
-    and lay back, so only the profile told her head end.  Her cells reached her head on the
+    """day-in-the-flat's evening bed: rose sat on the bed's edge and lay back, and only
+    the profile told her head end.  Her cells reached her head on the
     pillow in one frame and ended 0.5 m short of it after: the profile's guess crept in with them
     and the torso went 28 cm toward her feet for the 100 s she lay there.  The guess is kept as a
     known head end is, and the body reaches it; a guess off the body's axis (it moved) is not."""

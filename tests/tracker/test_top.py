@@ -40,8 +40,8 @@ def test_someone_lying_on_a_sofa_keeps_their_stature_and_their_head_end():
     info = [r for r in run.pipeline.tracker.races.info if r.confirmed]
     assert len(info) == 1 and info[0].lying
     assert info[0].stature > 1.55, info[0].stature
-    # his head is at the end his upper body went to as he lay back, and stays there (the profile
-    # of a body seen from two views flipped it every few seconds: 65 cm off, his legs)
+    # his head end, once told, stays where it is (the profile of a body seen from two views
+    # flipped it every few seconds: 65 cm off, his legs)
     xy = [np.hypot(tracks[0]["x"] - truth[0]["torso"][0], tracks[0]["y"] - truth[0]["torso"][1])
           for t, tracks, truth in run.steps if t >= 6.0 and len(tracks) == 1]
     assert len(xy) > 100 and max(xy) < 0.3, np.round(np.percentile(xy, [50, 95, 100]), 3)
