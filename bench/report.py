@@ -16,6 +16,11 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+try:
+    from bench import code_version
+except ImportError:  # run as a script: bench/report.py
+    import code_version  # type: ignore[no-redef]
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results"
 PICTURES = ROOT / "docs" / "bench"
@@ -185,12 +190,16 @@ the lying probe's limit."""
     res = rec["results"]
     rows = sorted(res["rows"], key=lambda r: (r["scenario"], r.get("seed", 0)))
     body = [head, provenance(rec)]
+    history = code_version.changes(ROOT)
+    since = [code_version.changed_since(r, history, ROOT) for r in rows]
     t = []
-    for r in rows:
+    for r, changed in zip(rows, since):
         o, b = r["ours"], r["triangulation"]
         name = r["scenario"] + (f" (seed {r['seed']})" if r.get("seed") else "")
         if r.get("kept_from_earlier_run"):
             name += " ¹"
+        if changed or (r.get("code") or {}).get("modified"):
+            name += " ²"
         t.append([name, f"{r['seconds']:g} / {r['scenario_seconds']:g} s", r["people"],
                   f"{cm(o['median_error_m'])} / {cm(b['median_error_m'])}", f"{cm(o['p95_error_m'])} / {cm(b['p95_error_m'])}",
                   f"{o['identity_switches']} / {b['identity_switches']}", f"{pct(o['tracked_fraction'])} / {pct(b['tracked_fraction'])}",
@@ -203,6 +212,9 @@ the lying probe's limit."""
     if kept:
         body.append("¹ not run by this command: kept from an earlier run — " + "; ".join(
             f"{r['scenario']}: mode {r.get('mode')}, {r.get('date', '?')}" for r in kept) + ".")
+    stale = stale_note(rows, since)
+    if stale:
+        body.append(stale)
     agg = _aggregate(rows)
     if agg:
         body.append("Over all scored frames of the rows above (median of the per-scenario medians, mean of the "
@@ -214,6 +226,33 @@ the lying probe's limit."""
 
 def _num(x: float | None) -> str:
     return "–" if x is None else f"{x:g}"
+
+
+def _row_name(r: dict) -> str:
+    return r["scenario"] + (f" seed {r['seed']}" if r.get("seed") else "")
+
+
+def stale_note(rows: list[dict], since: list[list | None]) -> str | None:
+    """The footnote on rows whose numbers are not those of the code as it is (bench/code_version.py), or None."""
+    paths = " or ".join(f"`{p}/`" for p in code_version.CODE_PATHS)
+    changed = [(r, c) for r, c in zip(rows, since) if c]
+    modified = [r for r in rows if (r.get("code") or {}).get("modified")]
+    unknown = [r for r, c in zip(rows, since) if c is None]
+    notes = []
+    if changed:
+        newest = max((c for _, cs in changed for c in cs), key=lambda c: c.date)
+        count = len({c.commit for _, cs in changed for c in cs})
+        notes.append(f"**² stale: {len(changed)} row(s) ran on older code**: {count} commit(s) to {paths} came after them (the newest {newest.commit}, "
+                     f"{newest.date.strftime('%Y-%m-%d %H:%M')}: {newest.subject[:80]}); rerun them — "
+                     + "; ".join(f"{_row_name(r)} ({r.get('date', '?')})" for r, _ in changed) + ".")
+    if modified:
+        notes.append(f"**² run on uncommitted changes to {paths}** (not the code of any commit): "
+                     + "; ".join(_row_name(r) for r in modified) + ".")
+    if unknown and len(unknown) == len(rows):
+        notes.append("Whether the code changed since these rows were run is not known here (git could not say).")
+    elif unknown:
+        notes.append("Not known whether the code changed since: " + "; ".join(_row_name(r) for r in unknown) + ".")
+    return "\n\n".join(notes) or None
 
 
 def _aggregate(rows: list[dict]) -> list[list]:

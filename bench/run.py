@@ -12,7 +12,9 @@ docs/BENCHMARKS.md; per-scenario pictures go to docs/bench/ (bench/plots.py).
 Quick mode: short cuts of the scenarios (enough to cover each fall, its reduced dwell of
 10 s and the lying of the ordinary scenes), fewer iterations and frames.  What it skips (the
 long scenarios day-in-the-flat and sit-sofa-5min) keeps the rows of the last full run found in
-bench/results, marked with their mode and date.  A section that fails is recorded with its
+bench/results, marked with their mode and date. Every row records the commit it ran on; a row whose
+code has changed since (kept, or not rerun after a change) is marked stale in the doc and named in
+a warning at the end of the run (bench/code_version.py).  A section that fails is recorded with its
 error and the run goes on; the exit status is 1 when any section failed.
 """
 from __future__ import annotations
@@ -41,6 +43,8 @@ for p in (ROOT, ROOT / "tests"):
 
 import cv2
 import numpy as np
+
+from bench import code_version
 
 RESULTS = ROOT / "bench" / "results"
 TRACES = RESULTS / "traces"
@@ -354,7 +358,7 @@ def scenario_run(name: str, mode: str, seed: int = 0, seconds: float | None = No
             "ours": {**_summary(score(ours_steps, warmup_s=start_s + 2.0)), "alarms": _changes(alarms)},
             "triangulation": _summary(score(tri_steps, warmup_s=start_s + 2.0)),
             "aspect_ratio": {c: _changes(ch) for c, ch in ar_changes.items()},
-            "wall_s": round(time.perf_counter() - t0, 1), "date": now()}
+            "wall_s": round(time.perf_counter() - t0, 1), "date": now(), "code": code_version.stamp()}
 
 
 def accuracy(mode: str, scenarios: list[str] | None = None, seeds: list[int] | None = None,
@@ -473,6 +477,12 @@ def main(argv: list[str] | None = None) -> int:
         RESULTS.mkdir(parents=True, exist_ok=True)
         last.write_text(json.dumps(run) + "\n")
     report.write(DOC, run=run)
+    rows = ((load("accuracy") or {}).get("results") or {}).get("rows", [])
+    history = code_version.changes()
+    stale = [r for r in rows if code_version.changed_since(r, history)]
+    if stale:  # kept rows of long scenarios, or rows not rerun after a change: the doc marks them, and so does this
+        print(f"WARNING: {len(stale)} accuracy row(s) ran on code older than the checkout's (marked ² in {DOC.relative_to(ROOT)}): "
+              + ", ".join(sorted({r['scenario'] for r in stale})), file=sys.stderr)
     print(f"wrote {DOC.relative_to(ROOT)} in {time.perf_counter() - t0:.0f} s" + (f"; FAILED: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 

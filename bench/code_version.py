@@ -1,0 +1,92 @@
+"""Which version of the code a benchmark row was run on, and whether that code has changed since.
+
+A row's numbers hold for the code that produced them. ``make bench`` in quick mode keeps the rows
+of the long scenarios from the last full run, and a run of a few scenarios keeps every other row:
+without a check, a row can show the numbers of code that is long gone. Each row is stamped with
+the commit it ran on (and whether the code was modified from it); the report marks a row as
+*stale* when a commit since then changed the code that decides its numbers (``CODE_PATHS``).
+Rows from before the stamp are judged by their date against the dates of those commits.
+
+Git is asked, in the repository the benchmarks run from; where it cannot answer (no git, a copy
+without history, a commit that is not there) the answer is ``None``: not known, never "fresh".
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# what decides a row's numbers: the services (simulator, capture, tracker, alarm, replay, config) and the
+# scene harness of the baselines; not the docs, the tests or the bench runner's other sections
+CODE_PATHS = ("services", "bench/baselines")
+
+
+@dataclass(frozen=True)
+class Change:
+    commit: str  # short hash
+    date: _dt.datetime
+    subject: str
+
+
+def _git(root: Path, *args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout if out.returncode == 0 else None
+
+
+def stamp(root: Path = ROOT) -> dict:
+    """``{"commit": full hash, "modified": whether CODE_PATHS differ from it}`` of the checkout at ``root``, or {}."""
+    head = _git(root, "rev-parse", "HEAD")
+    status = _git(root, "status", "--porcelain", "--", *CODE_PATHS)
+    if head is None or status is None:
+        return {}
+    return {"commit": head.strip(), "modified": bool(status.strip())}
+
+
+def parse_date(text: str) -> _dt.datetime | None:
+    """A row's date (``YYYY-MM-DD HH:MM UTC``, as bench/run.py writes it) or None."""
+    try:
+        return _dt.datetime.strptime(text, "%Y-%m-%d %H:%M UTC").replace(tzinfo=_dt.UTC)
+    except (TypeError, ValueError):
+        return None
+
+
+def changes(root: Path = ROOT) -> list[Change] | None:
+    """Every commit that changed CODE_PATHS, newest first (None: git cannot say)."""
+    out = _git(root, "log", "--format=%h%x09%cI%x09%s", "--", *CODE_PATHS)
+    if out is None:
+        return None
+    found = []
+    for line in out.splitlines():
+        h, d, s = (line.split("\t", 2) + ["", ""])[:3]
+        try:
+            found.append(Change(h, _dt.datetime.fromisoformat(d), s))
+        except ValueError:
+            continue
+    return found
+
+
+def changed_since(row: dict, history: list[Change] | None, root: Path = ROOT) -> list[Change] | None:
+    """The commits that changed the code since ``row`` was run: [] when none, None when not known.
+
+    A stamped row: the commits between its commit and HEAD that touch CODE_PATHS (a row run on
+    modified code is judged from its commit: what was modified is not known, so say so elsewhere).
+    An unstamped one: those dated after the minute of its date (a commit in that same minute may
+    be the one it ran on, and is not counted)."""
+    if history is None:
+        return None
+    code = row.get("code") or {}
+    if code.get("commit"):
+        out = _git(root, "rev-list", "--abbrev-commit", f"{code['commit']}..HEAD", "--", *CODE_PATHS)
+        if out is None:
+            return None
+        since = set(out.split())
+        return [c for c in history if any(s.startswith(c.commit) or c.commit.startswith(s) for s in since)]
+    when = parse_date(row.get("date", ""))
+    if when is None:
+        return None
+    return [c for c in history if c.date >= when + _dt.timedelta(minutes=1)]

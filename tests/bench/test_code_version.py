@@ -1,0 +1,91 @@
+"""A benchmark row knows the code it ran on, and the report marks it stale once that code changed (bench/code_version.py)."""
+import datetime as dt
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from bench import code_version, report
+
+
+def git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout.strip()
+
+
+def commit(repo: Path, path: str, text: str, when: str) -> str:
+    f = repo / path
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(text)
+    git(repo, "add", path)
+    env = {"GIT_AUTHOR_DATE": when, "GIT_COMMITTER_DATE": when}
+    subprocess.run(["git", "-C", str(repo), "commit", "-q", "-m", f"change {path}"], check=True, capture_output=True,
+                   env={**os.environ, **env})
+    return git(repo, "rev-parse", "HEAD")
+
+
+@pytest.fixture
+def repo(tmp_path, monkeypatch):
+    for k, v in {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@example.invalid", "GIT_COMMITTER_NAME": "t",
+                 "GIT_COMMITTER_EMAIL": "t@example.invalid", "GIT_CONFIG_GLOBAL": "/dev/null"}.items():
+        monkeypatch.setenv(k, v)
+    git(tmp_path, "init", "-q")
+    return tmp_path
+
+
+def test_a_row_is_stale_only_after_a_commit_to_the_code_it_ran_on(repo):
+    first = commit(repo, "services/tracker/core.py", "a = 1\n", "2026-12-01T10:00:00Z")
+    row = {"scenario": "walk", "date": "2026-12-01 10:05 UTC", "code": code_version.stamp(repo)}
+    assert row["code"] == {"commit": first, "modified": False}
+    assert code_version.changed_since(row, code_version.changes(repo), repo) == []
+    commit(repo, "docs/TRACKER.md", "words\n", "2026-12-02T10:00:00Z")  # not code: still fresh
+    assert code_version.changed_since(row, code_version.changes(repo), repo) == []
+    second = commit(repo, "services/tracker/core.py", "a = 2\n", "2026-12-03T10:00:00Z")
+    changed = code_version.changed_since(row, code_version.changes(repo), repo)
+    assert [c.commit for c in changed] == [second[:len(changed[0].commit)]]
+    assert changed[0].subject == "change services/tracker/core.py"
+    # the row run on the second commit is fresh; one run on modified code says so
+    assert code_version.changed_since({"code": code_version.stamp(repo)}, code_version.changes(repo), repo) == []
+    (repo / "services" / "tracker" / "core.py").write_text("a = 3\n")
+    assert code_version.stamp(repo) == {"commit": second, "modified": True}
+    (repo / "tests").mkdir()
+    (repo / "services" / "tracker" / "core.py").write_text("a = 2\n")
+    (repo / "tests" / "t.py").write_text("x\n")  # a change outside the code is not a modification of it
+    assert code_version.stamp(repo)["modified"] is False
+
+
+def test_a_row_without_a_stamp_is_judged_by_its_date(repo):
+    commit(repo, "services/a.py", "1\n", "2026-12-01T10:00:30Z")
+    commit(repo, "bench/baselines/common.py", "2\n", "2026-12-02T10:00:00Z")
+    history = code_version.changes(repo)
+    # a commit in the row's own minute may be the one it ran on: not counted
+    assert len(code_version.changed_since({"date": "2026-12-01 10:00 UTC"}, history, repo)) == 1
+    assert code_version.changed_since({"date": "2026-12-02 10:00 UTC"}, history, repo) == []
+    assert len(code_version.changed_since({"date": "2026-11-30 09:00 UTC"}, history, repo)) == 2
+    assert code_version.changed_since({"date": "yesterday"}, history, repo) is None  # not known, never "fresh"
+
+
+def test_without_git_nothing_is_claimed(tmp_path):
+    assert code_version.stamp(tmp_path) == {}
+    assert code_version.changes(tmp_path) is None
+    assert code_version.changed_since({"date": "2026-12-01 10:00 UTC"}, None, tmp_path) is None
+    assert code_version.changed_since({"code": {"commit": "0" * 40}}, [], tmp_path) is None  # a commit git cannot find
+
+
+def test_the_report_marks_stale_and_modified_rows_and_says_when_it_cannot_know():
+    when = dt.datetime(2026, 12, 3, 10, 0, tzinfo=dt.UTC)
+    change = code_version.Change("abc1234", when, "tracker: a change")
+    rows = [{"scenario": "walk", "seed": 0, "date": "2026-12-01 10:00 UTC"},
+            {"scenario": "lie-bed", "seed": 2, "date": "2026-12-04 10:00 UTC", "code": {"commit": "f" * 40, "modified": True}},
+            {"scenario": "cross-2", "seed": 0, "date": "?"}]
+    note = report.stale_note(rows, [[change], [], None])
+    assert "² stale: 1 row(s) ran on older code" in note and "abc1234" in note and "walk (2026-12-01 10:00 UTC)" in note
+    assert "uncommitted changes" in note and "lie-bed seed 2" in note
+    assert "Not known whether the code changed since: cross-2" in note
+    assert report.stale_note(rows[:1], [[]]) is None  # fresh rows: no note
+    assert "not known here" in report.stale_note(rows[:1], [None])
