@@ -30,6 +30,7 @@ SECTIONS = [
     ("accuracy", "Tracking accuracy over the scenario library"),
     ("falls", "Fall detection"),
     ("capture_option", "A capture option beside the defaults: outline ghosts"),
+    ("crossing", "Two cameras along one line: why the calibration report warns"),
     ("tracker_speed", "Tracker speed"),
     ("paper_loop", "Speed-up over the 2009 method as a Python loop"),
     ("capture", "Capture"),
@@ -434,6 +435,28 @@ after the bootstrap. Standalone: `.venv/bin/python bench/bench_capture.py --fram
                         table(["what", "result", "target"], rows)])
 
 
+def s_crossing(rec: dict | None) -> str:
+    head = """Two views place a person only across their sight lines. `eldercare calibrate report` marks the
+floor seen only by cameras whose sight lines cross there, on the floor plan, at under 30° (two
+cameras facing each other across the room, or side by side on one wall looking along it:
+`crossing_grid` in `services/calibrate/report.py`) and warns when that is over 5 % of the floor.
+This is what such a floor costs: the library's `walk` with two of its four corner cameras,
+opposite (cam1 and cam3: the room's diagonal is one line) or on one wall (cam1 and cam2), and with
+all four, through capture and the tracker; each scored frame's 3D error (the nearest track to the
+walker's torso) in the band of the crossing angle at where the walker is (first 2 s not scored).
+Standalone: `.venv/bin/python bench/bench_crossing.py --scenario walk --seconds 20`."""
+    cmd = ".venv/bin/python bench/run.py --quick --only crossing"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    rows = []
+    for r in rec["results"]["rows"]:
+        cells = [f"{cm(b['median_error_m'])} / {cm(b['p95_error_m'])} ({b['frames']})" if b["frames"] else "–" for b in r["bands"]]
+        rows.append([r["setup"], cm(r["median_error_m"]), *cells])
+    bands = [f"{b['from_deg']:g}-{b['to_deg']:g}°" for b in rec["results"]["rows"][0]["bands"]]
+    return "\n\n".join([head, provenance(rec), table(["cameras", "median, all frames", *[f"{b}: median / p95 (frames)" for b in bands]], rows)])
+
+
 def s_simulator(rec: dict | None) -> str:
     head = """Frames per second of one simulated camera at 320×240 on one core (`OMP_NUM_THREADS=1`,
 `cv2.setNumThreads(1)`): ray-cast people (16 capsules each, z-tested against the pre-rendered
@@ -613,7 +636,7 @@ faller reached the floor as a vertical line."""
 
 
 RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "capture_option": s_capture_option, "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
-          "capture": s_capture, "simulator": s_simulator, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
+          "capture": s_capture, "simulator": s_simulator, "crossing": s_crossing, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
           "bus_security": s_bus_security, "pictures": s_pictures}
 SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results
 

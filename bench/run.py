@@ -145,6 +145,12 @@ def simulator(mode: str) -> dict:
     return {"rows": rows}
 
 
+def crossing(mode: str) -> dict:
+    from bench.bench_crossing import sweep
+
+    return sweep("walk", QUICK_SECONDS["walk"] if mode == "quick" else None)
+
+
 def alarm(mode: str) -> dict:
     from bench.bench_alarm import measure
 
@@ -393,6 +399,7 @@ SECTIONS: dict[str, Callable[..., dict]] = {
     "paper_loop": paper_loop_speed,
     "capture": capture,
     "simulator": simulator,
+    "crossing": crossing,
     "alarm": alarm,
     "notify": notify,
     "system": system,

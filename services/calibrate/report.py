@@ -48,6 +48,8 @@ THRESHOLDS = {
     "camera_disagreement_cm": 3.0,  # a camera's rays this far from what the others see
     "site_vs_observations_cm": 3.0,  # site entry vs the pose from the observations
     "coverage_2plus": 0.8,  # share of floor cells whose 0-2 m column two cameras see
+    "crossing_min_deg": 30.0,  # two views whose sight lines cross at less than this on the floor plan place a person poorly along them
+    "crossing_poor_share": 0.05,  # share of the floor that only such views see (two or more cameras, no pair crossing wider)
     "min_items_checked": 4,  # fewer markers in a camera's view: a wrong one cannot be told apart
 }
 COLUMN_TOP_M = 2.0
@@ -120,39 +122,83 @@ class RoomReport:
             out.append("No item is seen by two cameras: the cameras could not be checked against each other.")
         coverage = (f"Floor cells of {cov['cell_m'] * 100:.0f} cm whose column from the floor to {cov['top_m']:.1f} m is in view of: "
                     f"2+ cameras {cov['seen_by_2plus'] * 100:.1f} %, 1+ {cov['seen_by_1plus'] * 100:.1f} %, none "
-                    f"{cov['seen_by_none'] * 100:.1f} %. Furniture is not modelled (a wardrobe hides what is behind it).")
+                    f"{cov['seen_by_none'] * 100:.1f} %; seen by 2+ only along one line (no two sight lines crossing at "
+                    f"{cov['crossing_min_deg']:g}° or more) {cov['seen_along_one_line'] * 100:.1f} %. Furniture is not modelled "
+                    "(a wardrobe hides what is behind it).")
         out += ["", "## Coverage", "", coverage, "", f"![coverage]({png_name})", ""]
         t = self.thresholds
         limits = (f"intrinsics RMS ≤ {t['intrinsics_rms_px']} px; marker reprojection RMS ≤ {t['extrinsics_rms_px']} px per 1280 px of "
                   f"width; marker offset ≤ {t['item_offset_cm']} cm; camera disagreement ≤ {t['camera_disagreement_cm']} cm; site entry "
                   f"within {t['site_vs_observations_cm']} cm of the observations; ≥ {t['coverage_2plus'] * 100:.0f} % of the floor seen "
-                  f"by 2+ cameras; ≥ {t['min_items_checked']} markers per camera for the marker check.")
+                  f"by 2+ cameras; ≤ {t['crossing_poor_share'] * 100:.0f} % seen only by cameras whose sight lines cross under "
+                  f"{t['crossing_min_deg']:g}°; ≥ {t['min_items_checked']} markers per camera for the marker check.")
         out += ["## Thresholds", "", limits, ""]
         return "\n".join(out)
 
 
 # ------------------------------------------------------------------------------ coverage
-def coverage_grid(cameras: dict[str, Camera], lo, hi, cell: float = 0.1, top: float = COLUMN_TOP_M) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(counts (ny, nx), cell centre xs, ys): how many cameras see the whole column of each floor cell."""
-    xs = np.arange(lo[0] + cell / 2, hi[0], cell)
-    ys = np.arange(lo[1] + cell / 2, hi[1], cell)
+def _cells(lo, hi, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (xs, ys) of the floor's cells."""
+    return np.arange(lo[0] + cell / 2, hi[0], cell), np.arange(lo[1] + cell / 2, hi[1], cell)
+
+
+def _seen_columns(cameras: dict[str, Camera], xs: np.ndarray, ys: np.ndarray, lo, hi, top: float) -> np.ndarray:
+    """(C, ny, nx): whether each camera sees the whole column (floor to ``top``) of each cell."""
     zs = np.linspace(lo[2], min(top, hi[2]), 5)
     X, Y, Z = np.meshgrid(xs, ys, zs, indexing="ij")  # (nx, ny, nz)
     pts = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
-    counts = np.zeros((len(ys), len(xs)), np.int32)
-    for cam in cameras.values():
-        seen = cam.project(pts).in_image.reshape(len(xs), len(ys), len(zs)).all(axis=2)
-        counts += seen.T.astype(np.int32)
-    return counts, xs, ys
+    return np.array([cam.project(pts).in_image.reshape(len(xs), len(ys), len(zs)).all(axis=2).T for cam in cameras.values()]
+                    ).reshape(len(cameras), len(ys), len(xs))
+
+
+def coverage_grid(cameras: dict[str, Camera], lo, hi, cell: float = 0.1, top: float = COLUMN_TOP_M) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(counts (ny, nx), cell centre xs, ys): how many cameras see the whole column of each floor cell."""
+    xs, ys = _cells(lo, hi, cell)
+    return _seen_columns(cameras, xs, ys, lo, hi, top).sum(axis=0).astype(np.int32), xs, ys
+
+
+def crossing_grid(cameras: dict[str, Camera], lo, hi, cell: float = 0.1, top: float = COLUMN_TOP_M) -> np.ndarray:
+    """(ny, nx) degrees, 0-90: the widest angle on the floor plan at which the sight lines of two cameras that
+    both see a cell's whole column cross there (nan: fewer than two such cameras).
+
+    Two views place a person only across their sight lines: where those run nearly along one line
+    (two cameras facing each other across the room, or both on one wall looking along it) the
+    visual hull of the person is long along it and the position along it is poorly known (a hull
+    of two views of a 0.4 m wide person is 0.4 / sin(angle) long). An angle and its supplement
+    constrain alike, hence 0-90."""
+    xs, ys = _cells(lo, hi, cell)
+    seen = _seen_columns(cameras, xs, ys, lo, hi, top)
+    centres = np.array([cam.center[:2] for cam in cameras.values()])
+    X, Y = np.meshgrid(xs, ys)  # (ny, nx)
+    d = centres[:, None, None, :] - np.stack([X, Y], axis=-1)[None]  # (C, ny, nx, 2): from the cell to each camera
+    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    sin = np.abs(d[:, None, ..., 0] * d[None, ..., 1] - d[:, None, ..., 1] * d[None, ..., 0])  # (C, C, ny, nx)
+    pair = seen[:, None] & seen[None] & ~np.eye(len(centres), dtype=bool)[:, :, None, None]
+    best = np.where(pair, sin, -1.0).max(axis=(0, 1)) if len(centres) >= 2 else np.full(X.shape, -1.0)
+    return np.where(best < 0, np.nan, np.degrees(np.arcsin(np.clip(best, 0.0, 1.0))))
+
+
+def _shallow_pairs(cameras: dict[str, Camera], shallow: np.ndarray, lo, cell: float) -> str:
+    """The camera pairs that see the cells of ``shallow`` (ny, nx), most cells first, as "cam1 and cam3, ..."."""
+    ids = list(cameras)
+    ys, xs = np.nonzero(shallow)
+    pts = np.column_stack([lo[0] + (xs + 0.5) * cell, lo[1] + (ys + 0.5) * cell, np.full(len(xs), 1.0)])
+    seen = np.array([cameras[c].project(pts).in_image for c in ids])  # (C, N): the torso's height in view
+    tally = {(a, b): int((seen[i] & seen[j]).sum()) for i, a in enumerate(ids) for j, b in enumerate(ids) if i < j}
+    named = [f"{a} and {b}" for (a, b), k in sorted(tally.items(), key=lambda kv: -kv[1]) if k > 0.3 * len(xs)]
+    return ", ".join(named[:3]) or "the cameras there"
 
 
 _COLOURS = {0: (70, 70, 205), 1: (70, 175, 245), 2: (150, 215, 150), 3: (70, 165, 70)}  # BGR
+_SHALLOW = (190, 110, 190)  # seen by 2+ whose sight lines cross at a shallow angle
 
 
 def coverage_png(path: str | Path, counts: np.ndarray, lo, hi, cell: float, cameras: dict[str, Camera],
-                 markers: dict[str, tuple[np.ndarray, bool]], furniture: list[tuple[str, tuple, tuple]], title: str) -> None:
-    """Top-down map (+y up): cells coloured by cameras seeing their column, cameras, markers, furniture."""
-    ppm, margin, legend = 100, 50, 40
+                 markers: dict[str, tuple[np.ndarray, bool]], furniture: list[tuple[str, tuple, tuple]], title: str,
+                 shallow: np.ndarray | None = None) -> None:
+    """Top-down map (+y up): cells coloured by cameras seeing their column (``shallow``: seen by two or more whose
+    sight lines cross there at a shallow angle, in purple), cameras, markers, furniture."""
+    ppm, margin, legend = 100, 50, 60
     W = round((hi[0] - lo[0]) * ppm) + 2 * margin
     H = round((hi[1] - lo[1]) * ppm) + 2 * margin + legend
     img = np.full((H, W, 3), 255, np.uint8)
@@ -165,7 +211,8 @@ def coverage_png(path: str | Path, counts: np.ndarray, lo, hi, cell: float, came
         for i in range(nx):
             x0, y0 = lo[0] + i * cell, lo[1] + j * cell
             a, b = px(x0, y0 + cell), px(x0 + cell, y0)
-            cv2.rectangle(img, a, (b[0] - 1, b[1] - 1), _COLOURS[min(3, int(counts[j, i]))], -1)
+            colour = _SHALLOW if shallow is not None and shallow[j, i] else _COLOURS[min(3, int(counts[j, i]))]
+            cv2.rectangle(img, a, (b[0] - 1, b[1] - 1), colour, -1)
     for x in np.arange(np.ceil(lo[0]), hi[0] + 1e-9):
         cv2.line(img, px(x, lo[1]), px(x, hi[1]), (200, 200, 200), 1)
         cv2.putText(img, f"{x:g}", (px(x, lo[1])[0] - 5, px(x, lo[1])[1] + 15), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
@@ -200,6 +247,10 @@ def coverage_png(path: str | Path, counts: np.ndarray, lo, hi, cell: float, came
         cv2.rectangle(img, (x, ybase + 3), (x + 14, ybase + 17), _COLOURS[n], -1)
         cv2.putText(img, label, (x + 18, ybase + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 1)
         x += 45
+    ybase += 20
+    cv2.rectangle(img, (margin, ybase + 3), (margin + 14, ybase + 17), _SHALLOW, -1)
+    cv2.putText(img, "2+ whose sight lines cross at a shallow angle (along one line)", (margin + 18, ybase + 14),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 1)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), img):
         raise OSError(f"cannot write {path}")
@@ -350,15 +401,24 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
     proc = {c.id: site.camera_model(room_id, c.id) for c in room.cameras}
     lo, hi = room.bounds.min, room.bounds.max
     counts, _, _ = coverage_grid(proc, lo, hi, cell_m)
+    crossing = crossing_grid(proc, lo, hi, cell_m)
+    shallow = (counts >= 2) & ~(crossing >= t["crossing_min_deg"])  # nan (fewer than two) is not >=
     n = counts.size
     rep.coverage = {"cell_m": cell_m, "top_m": min(COLUMN_TOP_M, hi[2]), "seen_by_2plus": round(float((counts >= 2).sum() / n), 4),
-                    "seen_by_1plus": round(float((counts >= 1).sum() / n), 4), "seen_by_none": round(float((counts == 0).sum() / n), 4)}
+                    "seen_by_1plus": round(float((counts >= 1).sum() / n), 4), "seen_by_none": round(float((counts == 0).sum() / n), 4),
+                    "crossing_min_deg": t["crossing_min_deg"], "seen_along_one_line": round(float(shallow.sum() / n), 4)}
     if len(room.cameras) < 2:
         rep.findings.append(Finding("warn", "room", "one camera: the tracker needs two views of a person for 3D positions"))
     elif rep.coverage["seen_by_2plus"] < t["coverage_2plus"]:
         rep.findings.append(Finding("warn", "room", f"only {rep.coverage['seen_by_2plus'] * 100:.0f} % of the floor is seen up to "
                                     f"{rep.coverage['top_m']:.1f} m by two or more cameras (target {t['coverage_2plus'] * 100:.0f} %): "
                                     "see coverage.png for where, and move or add a camera"))
+    if rep.coverage["seen_along_one_line"] > t["crossing_poor_share"]:
+        pairs = _shallow_pairs(proc, shallow, lo, cell_m)
+        rep.findings.append(Finding("warn", "room", f"{rep.coverage['seen_along_one_line'] * 100:.0f} % of the floor is seen only by "
+                                    f"cameras whose sight lines cross there at under {t['crossing_min_deg']:g}° ({pairs}): two cameras facing each "
+                                    "other across the room, or on one wall looking along it, place a person poorly along that line "
+                                    "(purple in coverage.png); move one of them to another wall, or add a camera that looks across"))
     marks = {}
     if markers is not None:
         for k in seen_by:
@@ -369,7 +429,7 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
         merged[key] = Finding(f.level, f.subject, f"{merged[key].text}; and {f.text}") if key in merged else f
     order = {"redo": 0, "warn": 1}
     rep.findings = sorted(merged.values(), key=lambda f: order[f.level])
-    extra = {"counts": counts, "lo": lo, "hi": hi, "cell": cell_m, "cameras": proc, "markers": marks,
+    extra = {"counts": counts, "shallow": shallow, "lo": lo, "hi": hi, "cell": cell_m, "cameras": proc, "markers": marks,
              "furniture": [(f.id, f.min, f.max) for f in room.furniture],
              "title": f"room {room_id}: {rep.coverage['seen_by_2plus'] * 100:.0f} % of the floor seen by 2+ cameras (0-{rep.coverage['top_m']:.1f} m)"}
     return rep, extra

@@ -10,7 +10,7 @@ import yaml
 from services.calibrate.extrinsics import assess
 from services.calibrate.markers import markers_from_dict
 from services.calibrate.observations import load_record
-from services.calibrate.report import build_report, coverage_grid
+from services.calibrate.report import build_report, coverage_grid, crossing_grid
 from services.cli import main
 from services.common.camera import Camera
 from services.common.config import load_site
@@ -120,3 +120,36 @@ def test_coverage_counts_the_columns_a_camera_sees_whole():
     inside = (np.abs(X - 2.0) < 0.5 - 0.03) & (np.abs(Y - 2.0) < 0.5 - 0.03)
     outside = (np.abs(X - 2.0) > 0.5 + 0.03) | (np.abs(Y - 2.0) > 0.5 + 0.03)
     assert counts[inside].min() == 1 and counts[outside].max() == 0
+
+
+def test_views_whose_sight_lines_cross_at_a_shallow_angle_are_measured():
+    # two cameras facing each other along y = 2: on that line their sight lines are one line (0°), off it they cross wider;
+    # a third camera looking from the side makes every cell it sees a wide crossing
+    a = Camera.look_at(np.array([0.1, 2.0, 2.4]), np.array([4.0, 2.0, 0.8]), 640, 480, hfov_deg=100.0)
+    b = Camera.look_at(np.array([3.9, 2.0, 2.4]), np.array([0.0, 2.0, 0.8]), 640, 480, hfov_deg=100.0)
+    side = Camera.look_at(np.array([2.0, 0.1, 2.4]), np.array([2.0, 4.0, 0.8]), 640, 480, hfov_deg=100.0)
+    lo, hi = (0, 0, 0), (4, 4, 2.7)
+    ang = crossing_grid({"a": a, "b": b}, lo, hi, cell=0.1)
+    counts, xs, ys = coverage_grid({"a": a, "b": b}, lo, hi, cell=0.1)
+    on = (np.abs(ys - 2.0) < 0.06)[:, None] & ((xs > 1.5) & (xs < 2.5))[None]
+    assert (counts[on] == 2).all() and ang[on].max() < 4.0  # the cells 5 cm either side of it
+    off = (np.abs(ys - 3.0) < 0.06)[:, None] & (np.abs(xs - 2.0) < 0.06)[None]  # 1 m off the line, midway: ~53°
+    assert 45.0 < ang[off].min() < 60.0
+    assert np.isnan(ang[counts < 2]).all()  # one camera or none: no crossing
+    with_side = crossing_grid({"a": a, "b": b, "side": side}, lo, hi, cell=0.1)
+    three = coverage_grid({"a": a, "b": b, "side": side}, lo, hi, cell=0.1)[0]
+    assert with_side[on & (three == 3)].min() > 60.0
+
+
+def test_two_cameras_facing_each_other_are_reported_and_four_corners_are_not(sim):
+    site = site_for_simulation(sim, cameras=["cam1", "cam3"])  # opposite corners: the room's diagonal is one line
+    rep, extra = build_report(site, site.rooms[0].id, {}, None)
+    assert rep.coverage["seen_along_one_line"] > 0.2
+    room = next(f for f in rep.findings if f.subject == "room")
+    assert "sight lines cross there at under 30°" in room.text and "cam1 and cam3" in room.text
+    shallow, counts = extra["shallow"], extra["counts"]
+    ny, nx = shallow.shape
+    assert shallow[ny // 2, nx // 2] and counts[ny // 2, nx // 2] == 2  # the middle of the room
+    rep4, extra4 = build_report(site_for_simulation(sim), site.rooms[0].id, {}, None)
+    assert rep4.coverage["seen_along_one_line"] == 0.0 and not extra4["shallow"].any()
+    assert not any("sight lines" in f.text for f in rep4.findings)
