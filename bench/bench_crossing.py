@@ -20,39 +20,27 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 for p in (ROOT, ROOT / "tests"):
     if str(p) not in sys.path:
         sys.path.insert(0, str(p))
 
+from bench import variants  # noqa: E402
 from bench.baselines.common import Scene  # noqa: E402
 from services.calibrate.report import crossing_grid  # noqa: E402
-from services.sim.scenario import default_cameras  # noqa: E402
 
-SETUPS = {"facing (cam1, cam3)": ["cam1", "cam3"], "one wall (cam1, cam2)": ["cam1", "cam2"], "four corners": None}
+SETUPS = ("two, facing", "two, one wall", "four corners")  # bench/variants.py: cam1 and cam3; cam1 and cam2; all four
 BANDS = ((0.0, 15.0), (15.0, 30.0), (30.0, 45.0), (45.0, 90.01))
 CELL_M = 0.1
 WARMUP_S = 2.0
 
 
-def _scenario_with(name: str, cameras: list[str] | None, out: Path) -> Path:
-    doc = yaml.safe_load((ROOT / "services" / "sim" / "scenarios" / f"{name}.yaml").read_text())
-    cams = doc.get("cameras") or [c.model_dump(exclude_none=True) for c in default_cameras(tuple(doc["room"]["size"]))]
-    if cameras is not None:
-        cams = [c for c in cams if c["id"] in cameras]
-    doc["cameras"] = cams
-    path = out / f"{name}.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return path
-
-
-def measure(name: str = "walk", seconds: float | None = 20.0, cameras: list[str] | None = None, seed: int = 0) -> dict:
+def measure(name: str = "walk", seconds: float | None = 20.0, setup: str = "four corners", seed: int = 0) -> dict:
     """Per band of crossing angle (degrees): scored frames, median and p95 3D error (m)."""
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
-        scene = Scene(_scenario_with(name, cameras, Path(tmp)), seed=seed, tracker="ours")
+        scene = Scene(variants.write(name, Path(tmp), setup), seed=seed, tracker="ours")
     room = scene.room
     models = {c.id: scene.site.camera_model(room.id, c.id) for c in room.cameras}
     lo = np.asarray(room.bounds.min, float)
@@ -84,7 +72,7 @@ def measure(name: str = "walk", seconds: float | None = 20.0, cameras: list[str]
 
 def sweep(name: str = "walk", seconds: float | None = 20.0) -> dict:
     """Every setup of SETUPS on one scenario (``seconds``: from its start; None: all of it)."""
-    return {"rows": [{"setup": label, **measure(name, seconds, cams)} for label, cams in SETUPS.items()]}
+    return {"rows": [{"setup": setup, **measure(name, seconds, setup)} for setup in SETUPS]}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,9 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# what decides a row's numbers: the services (simulator, capture, tracker, alarm, replay, config) and the
-# scene harness of the baselines; not the docs, the tests or the bench runner's other sections
-CODE_PATHS = ("services", "bench/baselines")
+# what decides an accuracy row's numbers: the packages a scene run loads (the simulator, capture, the tracker,
+# the alarm engine, replay's pipeline and scoring, the shared config and schema) and the scene harness of the
+# baselines; not the docs, the tests, calibration, notify, the dashboard or the bench runner's other sections
+# (tests/bench/test_code_version.py checks that a scene run loads nothing from elsewhere)
+CODE_PATHS = ("services/sim", "services/capture", "services/tracker", "services/alarm", "services/replay", "services/common",
+              "bench/baselines")
 
 
 @dataclass(frozen=True)

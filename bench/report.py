@@ -31,6 +31,7 @@ SECTIONS = [
     ("falls", "Fall detection"),
     ("capture_option", "A capture option beside the defaults: outline ghosts"),
     ("crossing", "Two cameras along one line: why the calibration report warns"),
+    ("setups", "The guarantee under camera setups and people the library does not have"),
     ("tracker_speed", "Tracker speed"),
     ("paper_loop", "Speed-up over the 2009 method as a Python loop"),
     ("capture", "Capture"),
@@ -77,7 +78,9 @@ def machine_line(rec: dict) -> str:
 
 
 def provenance(rec: dict) -> str:
-    return f"    {rec.get('command', '?')}\n\n{machine_line(rec)}."
+    code = rec.get("code") or {}
+    on = (f", on commit {code['commit'][:7]}" + (" with uncommitted changes to the code" if code.get("modified") else "")) if code.get("commit") else ""
+    return f"    {rec.get('command', '?')}\n\n{machine_line(rec)}{on}."
 
 
 def failure(rec: dict | None, command: str) -> str | None:
@@ -235,7 +238,7 @@ def _row_name(r: dict) -> str:
 
 def stale_note(rows: list[dict], since: list[list | None]) -> str | None:
     """The footnote on rows whose numbers are not those of the code as it is (bench/code_version.py), or None."""
-    paths = " or ".join(f"`{p}/`" for p in code_version.CODE_PATHS)
+    paths = ", ".join(f"`{p}/`" for p in code_version.CODE_PATHS)
     changed = [(r, c) for r, c in zip(rows, since) if c]
     modified = [r for r in rows if (r.get("code") or {}).get("modified")]
     unknown = [r for r, c in zip(rows, since) if c is None]
@@ -243,11 +246,11 @@ def stale_note(rows: list[dict], since: list[list | None]) -> str | None:
     if changed:
         newest = max((c for _, cs in changed for c in cs), key=lambda c: c.date)
         count = len({c.commit for _, cs in changed for c in cs})
-        notes.append(f"**² stale: {len(changed)} row(s) ran on older code**: {count} commit(s) to {paths} came after them (the newest {newest.commit}, "
+        notes.append(f"**² stale: {len(changed)} row(s) ran on older code**: {count} commit(s) to the code a scene runs ({paths}) came after them (the newest {newest.commit}, "
                      f"{newest.date.strftime('%Y-%m-%d %H:%M')}: {newest.subject[:80]}); rerun them — "
                      + "; ".join(f"{_row_name(r)} ({r.get('date', '?')})" for r, _ in changed) + ".")
     if modified:
-        notes.append(f"**² run on uncommitted changes to {paths}** (not the code of any commit): "
+        notes.append(f"**² run on uncommitted changes to the code a scene runs** ({paths}; not the code of any commit): "
                      + "; ".join(_row_name(r) for r in modified) + ".")
     if unknown and len(unknown) == len(rows):
         notes.append("Whether the code changed since these rows were run is not known here (git could not say).")
@@ -452,9 +455,43 @@ Standalone: `.venv/bin/python bench/bench_crossing.py --scenario walk --seconds 
     rows = []
     for r in rec["results"]["rows"]:
         cells = [f"{cm(b['median_error_m'])} / {cm(b['p95_error_m'])} ({b['frames']})" if b["frames"] else "–" for b in r["bands"]]
-        rows.append([r["setup"], cm(r["median_error_m"]), *cells])
+        rows.append([f"{r['setup']} ({', '.join(r['cameras'])})", cm(r["median_error_m"]), *cells])
     bands = [f"{b['from_deg']:g}-{b['to_deg']:g}°" for b in rec["results"]["rows"][0]["bands"]]
     return "\n\n".join([head, provenance(rec), table(["cameras", "median, all frames", *[f"{b}: median / p95 (frames)" for b in bands]], rows)])
+
+
+def s_setups(rec: dict | None) -> str:
+    head = """Library scenarios varied where the library does not vary them (`bench/variants.py`), each
+through capture, the tracker and the alarm engine with a 10 s dwell, and judged by what the product
+promises: a fall scenario gets a confirmed fall alarm at or after the faller reached the floor
+("detected", with the delay floor → confirmed, which contains the dwell), any other scenario none
+("no alarm"). Cameras: the four upper corners of the library, three of them, two on one wall, two
+in opposite corners (facing: see the section above), all four at 640×480, all four 0.4 m lower with
+a 70° lens, and all four JPEG-compressed at quality 40 with sensor noise 6. People: fall-forward's
+faller changed in height, build, clothes (in the wall's and the floor's colours), the fall's speed
+and where and how she falls. Median: the 3D error of the nearest track to each person. Not part of
+a quick `make bench` (about 10 minutes): `make bench-full`, or"""
+    cmd = ".venv/bin/python bench/run.py --quick --only setups"
+    head += f"\n\n    {cmd}"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    res = rec["results"]
+    verdict = lambda r: ("detected, " + f"{r['delay_s']:g} s" if r["ok"] else "**MISSED**") if r["expect_fall"] else ("no alarm" if r["ok"] else "**FALSE ALARM**")
+    cams = [r for r in res["rows"] if r["variant"] == "cameras"]
+    scenes = list(dict.fromkeys(r["scenario"] for r in cams))
+    by = {(r["setup"], r["scenario"]): r for r in cams}
+    t1 = [[setup, *[f"{verdict(by[(setup, n)])}; {cm(by[(setup, n)]['median_error_m'])}" if (setup, n) in by else "–" for n in scenes]]
+          for setup in dict.fromkeys(r["setup"] for r in cams)]
+    people = [r for r in res["rows"] if r["variant"] == "person"]
+    t2 = [[r["person"], verdict(r), cm(r["median_error_m"])] for r in people]
+    ok = sum(r["ok"] for r in res["rows"])
+    parts = [head, provenance(rec), f"**{ok} of {len(res['rows'])} runs kept the promise.**"]
+    if t1:
+        parts.append(table(["cameras", *scenes], t1))
+    if t2:
+        parts.append(table(["fall-forward's faller", "verdict", "median 3D error"], t2))
+    return "\n\n".join(parts)
 
 
 def s_simulator(rec: dict | None) -> str:
@@ -636,7 +673,7 @@ faller reached the floor as a vertical line."""
 
 
 RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "capture_option": s_capture_option, "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
-          "capture": s_capture, "simulator": s_simulator, "crossing": s_crossing, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
+          "capture": s_capture, "simulator": s_simulator, "crossing": s_crossing, "setups": s_setups, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
           "bus_security": s_bus_security, "pictures": s_pictures}
 SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results
 

@@ -14,7 +14,8 @@ Quick mode: short cuts of the scenarios (enough to cover each fall, its reduced 
 long scenarios day-in-the-flat and sit-sofa-5min) keeps the rows of the last full run found in
 bench/results, marked with their mode and date. Every row records the commit it ran on; a row whose
 code has changed since (kept, or not rerun after a change) is marked stale in the doc and named in
-a warning at the end of the run (bench/code_version.py).  A section that fails is recorded with its
+a warning at the end of the run (bench/code_version.py). The sections of ON_REQUEST (the setups
+beyond the library: about 10 minutes) run in full mode or when named with --only.  A section that fails is recorded with its
 error and the run goes on; the exit status is 1 when any section failed.
 """
 from __future__ import annotations
@@ -143,6 +144,12 @@ def simulator(mode: str) -> dict:
     if mode == "full":
         rows.append(measure("cross-2", n_frames=n, truth=True))
     return {"rows": rows}
+
+
+def setups(mode: str) -> dict:
+    from bench.bench_setups import sweep
+
+    return sweep(setups=True, people=True)
 
 
 def crossing(mode: str) -> dict:
@@ -400,11 +407,16 @@ SECTIONS: dict[str, Callable[..., dict]] = {
     "capture": capture,
     "simulator": simulator,
     "crossing": crossing,
+    "setups": setups,
     "alarm": alarm,
     "notify": notify,
     "system": system,
     "scale": scale,
 }
+
+
+# sections a quick run without --only leaves out (their last results stay, with their mode and date): long ones
+ON_REQUEST = ("setups",)
 
 
 def load(section: str) -> dict | None:
@@ -418,7 +430,8 @@ def load(section: str) -> dict | None:
 def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
     print(f"== {section} ({mode})", flush=True)
     t0 = time.perf_counter()
-    rec: dict[str, Any] = {"section": section, "mode": mode, "command": command, "date": now(), "machine": machine()}
+    rec: dict[str, Any] = {"section": section, "mode": mode, "command": command, "date": now(), "machine": machine(),
+                           "code": code_version.stamp()}
     try:
         if section == "accuracy":
             kw["previous"] = (load("accuracy") or {}).get("results")
@@ -452,7 +465,7 @@ def main(argv: list[str] | None = None) -> int:
     failed = []
     t0 = time.perf_counter()
     if not args.report_only:
-        for section in args.only or list(SECTIONS):
+        for section in args.only or [s for s in SECTIONS if mode == "full" or s not in ON_REQUEST]:
             base = f".venv/bin/python bench/run.py --{mode} --only {section}"
             kw: dict[str, Any] = {}
             if section == "accuracy":

@@ -60,7 +60,8 @@ def test_a_row_is_stale_only_after_a_commit_to_the_code_it_ran_on(repo):
 
 
 def test_a_row_without_a_stamp_is_judged_by_its_date(repo):
-    commit(repo, "services/a.py", "1\n", "2026-12-01T10:00:30Z")
+    commit(repo, "services/tracker/a.py", "1\n", "2026-12-01T10:00:30Z")
+    commit(repo, "services/notify/b.py", "1\n", "2026-12-01T12:00:00Z")  # not code a scene runs
     commit(repo, "bench/baselines/common.py", "2\n", "2026-12-02T10:00:00Z")
     history = code_version.changes(repo)
     # a commit in the row's own minute may be the one it ran on: not counted
@@ -89,3 +90,22 @@ def test_the_report_marks_stale_and_modified_rows_and_says_when_it_cannot_know()
     assert "Not known whether the code changed since: cross-2" in note
     assert report.stale_note(rows[:1], [[]]) is None  # fresh rows: no note
     assert "not known here" in report.stale_note(rows[:1], [None])
+
+
+def test_a_scene_run_loads_code_only_from_the_paths_a_row_is_judged_by():
+    """If the pipeline came to import a package outside CODE_PATHS, a change there would leave rows unmarked."""
+    import subprocess as sp
+
+    probe = ("import sys; sys.path[:0] = ['.', 'tests']\n"
+             "from bench.baselines.common import Scene\n"
+             "scene = Scene('walk', tracker='ours', alarms=True)\n"
+             "next(iter(scene.frames(2.2, start_s=2.0)))\n"
+             "import os\n"
+             "print('\\n'.join(sorted({os.path.relpath(m.__file__) for m in list(sys.modules.values())\n"
+             "                         if getattr(m, '__file__', None) and os.path.abspath(m.__file__).startswith(os.getcwd())})))\n")
+    out = sp.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=300, check=True).stdout.split()
+    ours = [f for f in out if f.startswith(("services/", "bench/"))]
+    assert any(f.startswith("services/tracker/") for f in ours) and any(f.startswith("services/capture/") for f in ours)
+    outside = [f for f in ours if not f.startswith(tuple(p + "/" for p in code_version.CODE_PATHS))
+               and f not in ("services/__init__.py", "bench/__init__.py", "bench/baselines/__init__.py")]
+    assert outside == [], outside

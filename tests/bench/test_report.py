@@ -98,3 +98,17 @@ def test_write_reads_the_result_files(tmp_path):
     out = tmp_path / "BENCHMARKS.md"
     report.write(out, directory=tmp_path)
     assert out.read_text().startswith("# Benchmarks")
+
+
+def test_the_setups_table_says_which_runs_broke_the_promise():
+    rows = [{"variant": "cameras", "scenario": "fall-forward", "setup": "four corners", "expect_fall": True, "ok": True, "delay_s": 10.0,
+             "median_error_m": 0.03},
+            {"variant": "cameras", "scenario": "walk", "setup": "two, facing", "expect_fall": False, "ok": False, "delay_s": None,
+             "median_error_m": 0.3},
+            {"variant": "person", "person": "1.45 m", "scenario": "fall-forward", "setup": "four corners", "expect_fall": True, "ok": False,
+             "delay_s": None, "median_error_m": 0.05}]
+    text = report.s_setups({**rec("setups", {"dwell_s": 10.0, "rows": rows}), "code": {"commit": "abc1234" + "0" * 33, "modified": True}})
+    assert "**1 of 3 runs kept the promise.**" in text
+    assert "detected, 10 s; 3.0 cm" in text and "**FALSE ALARM**; 30.0 cm" in text and "| 1.45 m | **MISSED** | 5.0 cm |" in text
+    assert "on commit abc1234 with uncommitted changes to the code" in text
+    assert "Not run yet" in report.s_setups(None)
