@@ -63,7 +63,8 @@ def run_one(name: str, setup: str = "four corners", person: dict | None = None, 
             continue
         tracks = np.array([[t.x, t.y, t.z] for t in f.tracker.tracks])
         errors += [float(np.linalg.norm(tracks - np.asarray(q["torso"]), axis=1).min()) for q in f.truth if q.get("in_room", True)]
-    confirmed = [a["t"] for a in alarms if a.get("kind") == "fall" and a.get("state") == "confirmed"]
+    confirmed = [float(a["t"]) for a in alarms if a.get("kind") == "fall" and a.get("state") == "confirmed"]
+    floor = None if floor is None else float(floor)
     detected = bool(confirmed) and floor is not None and confirmed[0] >= floor
     ok = detected if expect else not confirmed
     return {"scenario": name, "setup": setup, "cameras": len(scene.room.cameras), "expect_fall": expect, "floor_t": floor,

@@ -427,6 +427,15 @@ def load(section: str) -> dict | None:
         return None
 
 
+def _plain(o: Any) -> Any:
+    """numpy scalars and arrays as JSON (a section's numbers must not be lost to a numpy bool)."""
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON")
+
+
 def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
     print(f"== {section} ({mode})", flush=True)
     t0 = time.perf_counter()
@@ -444,7 +453,7 @@ def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
         print(rec["traceback"], file=sys.stderr, flush=True)
     rec["wall_s"] = round(time.perf_counter() - t0, 1)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{section}.json").write_text(json.dumps(rec, indent=1) + "\n")
+    (RESULTS / f"{section}.json").write_text(json.dumps(rec, indent=1, default=_plain) + "\n")
     print(f"   {section}: {'ok' if rec['ok'] else 'FAILED'} in {rec['wall_s']} s", flush=True)
     return rec
 

@@ -112,3 +112,17 @@ def test_the_setups_table_says_which_runs_broke_the_promise():
     assert "detected, 10 s; 3.0 cm" in text and "**FALSE ALARM**; 30.0 cm" in text and "| 1.45 m | **MISSED** | 5.0 cm |" in text
     assert "on commit abc1234 with uncommitted changes to the code" in text
     assert "Not run yet" in report.s_setups(None)
+
+
+def test_a_section_whose_numbers_are_numpy_scalars_is_still_recorded(tmp_path, monkeypatch):
+    import numpy as np
+
+    from bench import run
+
+    monkeypatch.setattr(run, "RESULTS", tmp_path)
+    monkeypatch.setitem(run.SECTIONS, "numpy_section", lambda mode: {"rows": [{"ok": np.bool_(True), "x": np.float32(0.5),
+                                                                                 "v": np.arange(3)}]})
+    rec = run.run_section("numpy_section", "quick", "cmd")
+    assert rec["ok"] and "error" not in rec
+    saved = json.loads((tmp_path / "numpy_section.json").read_text())
+    assert saved["results"]["rows"] == [{"ok": True, "x": 0.5, "v": [0, 1, 2]}]
