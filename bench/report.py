@@ -470,9 +470,8 @@ in opposite corners (facing: see the section above), all four at 640×480, all f
 a 70° lens, and all four JPEG-compressed at quality 40 with sensor noise 6. People: fall-forward's
 faller changed in height, build, clothes (in the wall's and the floor's colours), the fall's speed
 and where and how she falls. Median: the 3D error of the nearest track to each person. Not part of
-a quick `make bench` (about 10 minutes): `make bench-full`, or"""
+a quick `make bench` (about 10 minutes): `make bench-full` runs it, or the command below."""
     cmd = ".venv/bin/python bench/run.py --quick --only setups"
-    head += f"\n\n    {cmd}"
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad
