@@ -19,11 +19,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # what decides an accuracy row's numbers: the packages a scene run loads (the simulator, capture, the tracker,
-# the alarm engine, replay's pipeline and scoring, the shared config and schema) and the scene harness of the
-# baselines; not the docs, the tests, calibration, notify, the dashboard or the bench runner's other sections
-# (tests/bench/test_code_version.py checks that a scene run loads nothing from elsewhere)
+# the alarm engine, replay's pipeline and scoring, the shared config and schema), the scene harness of the
+# baselines and the accuracy harness (each scenario's dwell, capture parameters and length); not the docs, the
+# tests, calibration, notify, the dashboard or the runner's other sections (tests/bench/test_code_version.py
+# checks that an accuracy row's run loads nothing from elsewhere)
 CODE_PATHS = ("services/sim", "services/capture", "services/tracker", "services/alarm", "services/replay", "services/common",
-              "bench/baselines")
+              "bench/baselines", "bench/accuracy.py")
 
 
 @dataclass(frozen=True)
@@ -58,9 +59,9 @@ def parse_date(text: str) -> _dt.datetime | None:
         return None
 
 
-def changes(root: Path = ROOT) -> list[Change] | None:
-    """Every commit that changed CODE_PATHS, newest first (None: git cannot say)."""
-    out = _git(root, "log", "--format=%h%x09%cI%x09%s", "--", *CODE_PATHS)
+def _log(root: Path, *revs: str) -> list[Change] | None:
+    """The commits of ``revs`` (git log's revision arguments) that changed CODE_PATHS, newest first (None: git cannot say)."""
+    out = _git(root, "log", "--format=%h%x09%cI%x09%s", *revs, "--", *CODE_PATHS)
     if out is None:
         return None
     found = []
@@ -73,22 +74,25 @@ def changes(root: Path = ROOT) -> list[Change] | None:
     return found
 
 
-def changed_since(row: dict, history: list[Change] | None, root: Path = ROOT) -> list[Change] | None:
-    """The commits that changed the code since ``row`` was run: [] when none, None when not known.
+def changes(root: Path = ROOT) -> list[Change] | None:
+    """Every commit of the checkout's history that changed CODE_PATHS, newest first (None: git cannot say)."""
+    return _log(root)
 
-    A stamped row: the commits between its commit and HEAD that touch CODE_PATHS (a row run on
-    modified code is judged from its commit: what was modified is not known, so say so elsewhere).
-    An unstamped one: those dated after the minute of its date (a commit in that same minute may
-    be the one it ran on, and is not counted)."""
-    if history is None:
-        return None
+
+def changed_since(row: dict, history: list[Change] | None, root: Path = ROOT) -> list[Change] | None:
+    """The commits by which the code differs from what ``row`` ran on: [] when none, None when not known.
+
+    A stamped row: the commits touching CODE_PATHS on either side between its commit and HEAD (those
+    since it, and, for a row run on a commit HEAD does not contain, an abandoned branch or a reset,
+    those of its own side: that code is not here). A row run on modified code is judged from its
+    commit (what was modified is not known: the report says so). An unstamped one: the commits of
+    ``history`` dated after the minute of its date (a commit in that same minute may be the one it
+    ran on, and is not counted)."""
     code = row.get("code") or {}
     if code.get("commit"):
-        out = _git(root, "rev-list", "--abbrev-commit", f"{code['commit']}..HEAD", "--", *CODE_PATHS)
-        if out is None:
-            return None
-        since = set(out.split())
-        return [c for c in history if any(s.startswith(c.commit) or c.commit.startswith(s) for s in since)]
+        return _log(root, f"{code['commit']}...HEAD")
+    if history is None:
+        return None
     when = parse_date(row.get("date", ""))
     if when is None:
         return None

@@ -93,19 +93,20 @@ def test_the_report_marks_stale_and_modified_rows_and_says_when_it_cannot_know()
 
 
 def test_a_scene_run_loads_code_only_from_the_paths_a_row_is_judged_by():
-    """If the pipeline came to import a package outside CODE_PATHS, a change there would leave rows unmarked."""
+    """If an accuracy row's run came to import a package outside CODE_PATHS, a change there would leave rows unmarked."""
     import subprocess as sp
 
     probe = ("import sys; sys.path[:0] = ['.', 'tests']\n"
-             "from bench.baselines.common import Scene\n"
-             "scene = Scene('walk', tracker='ours', alarms=True)\n"
-             "next(iter(scene.frames(2.2, start_s=2.0)))\n"
+             "import pathlib, tempfile\n"
+             "import bench.accuracy as harness\n"
+             "harness.TRACES = pathlib.Path(tempfile.mkdtemp())  # its trace goes nowhere near the checkout\n"
+             "harness.scenario_run('walk', 'quick', seconds=2.2)\n"
              "import os\n"
              "print('\\n'.join(sorted({os.path.relpath(m.__file__) for m in list(sys.modules.values())\n"
              "                         if getattr(m, '__file__', None) and os.path.abspath(m.__file__).startswith(os.getcwd())})))\n")
     out = sp.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=300, check=True).stdout.split()
     ours = [f for f in out if f.startswith(("services/", "bench/"))]
     assert any(f.startswith("services/tracker/") for f in ours) and any(f.startswith("services/capture/") for f in ours)
-    outside = [f for f in ours if not f.startswith(tuple(p + "/" for p in code_version.CODE_PATHS))
-               and f not in ("services/__init__.py", "bench/__init__.py", "bench/baselines/__init__.py")]
+    outside = [f for f in ours if not any(f == p or f.startswith(p + "/") for p in code_version.CODE_PATHS)
+               and f not in ("services/__init__.py", "bench/__init__.py", "bench/code_version.py")]
     assert outside == [], outside
