@@ -4,7 +4,8 @@ the scenario library does not have (bench/variants.py).
 Each run is a library scenario through capture, the tracker and the alarm engine (dwell 10 s, as
 in quick mode), scored by the one thing the product promises: a fall scenario gets a confirmed
 fall alarm at or after the faller reached the floor, any other scenario none. Also the median 3D
-error of the nearest track to each person (first 2 s not scored).
+error and the share of frames each person is tracked, scored as the accuracy table is (one-to-one
+matching within 0.75 m; the first 2 s not scored).
 
     .venv/bin/python bench/bench_setups.py                       # every setup and person variant
     .venv/bin/python bench/bench_setups.py --only-setups
@@ -27,7 +28,7 @@ for p in (ROOT, ROOT / "tests"):
         sys.path.insert(0, str(p))
 
 from bench import variants  # noqa: E402
-from bench.baselines.common import Scene  # noqa: E402
+from bench.baselines.common import Scene, fall_alarms, score  # noqa: E402
 
 DWELL_S = 10.0
 WARMUP_S = 2.0
@@ -56,20 +57,20 @@ def run_one(name: str, setup: str = "four corners", person: dict | None = None, 
     floor = next((e.t for e in scene.sim.events() if e.kind == "reached_floor"), None)
     expect = bool(scene.sim.scenario.expect.fall_alarm)
     seconds = min(scene.sim.scenario.duration_s, floor + AFTER_FLOOR_S if floor is not None else NO_FALL_S)
-    alarms, errors = [], []
+    alarms, steps = [], []
     for f in scene.frames(seconds):
         alarms += f.alarms
-        if f.t < WARMUP_S or not f.tracker.tracks:
-            continue
-        tracks = np.array([[t.x, t.y, t.z] for t in f.tracker.tracks])
-        errors += [float(np.linalg.norm(tracks - np.asarray(q["torso"]), axis=1).min()) for q in f.truth if q.get("in_room", True)]
-    confirmed = [float(a["t"]) for a in alarms if a.get("kind") == "fall" and a.get("state") == "confirmed"]
+        steps.append((f.t, [tr.to_dict() for tr in f.tracker.tracks], f.truth))
+    scored = score(steps, warmup_s=WARMUP_S)  # the accuracy table's scoring: one-to-one matching within 0.75 m
+    confirmed = [float(a["t"]) for a in fall_alarms(alarms)]
     floor = None if floor is None else float(floor)
     detected = bool(confirmed) and floor is not None and confirmed[0] >= floor
     ok = detected if expect else not confirmed
     return {"scenario": name, "setup": setup, "cameras": len(scene.room.cameras), "expect_fall": expect, "floor_t": floor,
             "confirmed_t": [round(t, 2) for t in confirmed], "delay_s": round(confirmed[0] - floor, 2) if detected else None,
-            "ok": ok, "median_error_m": round(float(np.median(errors)), 4) if errors else None, "seconds": seconds,
+            "ok": ok, "median_error_m": None if np.isnan(scored["median_error_m"]) else scored["median_error_m"],
+            "tracked_fraction": round(float(np.mean(list(scored["tracked_fraction"].values()))), 4) if scored["tracked_fraction"] else None,
+            "seconds": seconds,
             "wall_s": round(time.perf_counter() - t0, 1)}
 
 

@@ -23,8 +23,15 @@ ROOT = Path(__file__).resolve().parents[1]
 # baselines and the accuracy harness (each scenario's dwell, capture parameters and length); not the docs, the
 # tests, calibration, notify, the dashboard or the runner's other sections (tests/bench/test_code_version.py
 # checks that an accuracy row's run loads nothing from elsewhere)
-CODE_PATHS = ("services/sim", "services/capture", "services/tracker", "services/alarm", "services/replay", "services/common",
-              "bench/baselines", "bench/accuracy.py")
+SCENE_PATHS = ("services/sim", "services/capture", "services/tracker", "services/alarm", "services/replay", "services/common",
+               "bench/baselines")
+CODE_PATHS = SCENE_PATHS + ("bench/accuracy.py",)
+# the sections of bench/run.py that are judged too (scene runs of their own), and what decides theirs
+SECTION_PATHS = {
+    "accuracy": CODE_PATHS,
+    "crossing": SCENE_PATHS + ("bench/bench_crossing.py", "bench/variants.py", "services/calibrate"),
+    "setups": SCENE_PATHS + ("bench/bench_setups.py", "bench/variants.py"),
+}
 
 
 @dataclass(frozen=True)
@@ -42,10 +49,10 @@ def _git(root: Path, *args: str) -> str | None:
     return out.stdout if out.returncode == 0 else None
 
 
-def stamp(root: Path = ROOT) -> dict:
-    """``{"commit": full hash, "modified": whether CODE_PATHS differ from it}`` of the checkout at ``root``, or {}."""
+def stamp(root: Path = ROOT, paths: tuple[str, ...] = CODE_PATHS) -> dict:
+    """``{"commit": full hash, "modified": whether ``paths`` differ from it}`` of the checkout at ``root``, or {}."""
     head = _git(root, "rev-parse", "HEAD")
-    status = _git(root, "status", "--porcelain", "--", *CODE_PATHS)
+    status = _git(root, "status", "--porcelain", "--", *paths)
     if head is None or status is None:
         return {}
     return {"commit": head.strip(), "modified": bool(status.strip())}
@@ -59,9 +66,9 @@ def parse_date(text: str) -> _dt.datetime | None:
         return None
 
 
-def _log(root: Path, *revs: str) -> list[Change] | None:
-    """The commits of ``revs`` (git log's revision arguments) that changed CODE_PATHS, newest first (None: git cannot say)."""
-    out = _git(root, "log", "--format=%h%x09%cI%x09%s", *revs, "--", *CODE_PATHS)
+def _log(root: Path, *revs: str, paths: tuple[str, ...] = CODE_PATHS) -> list[Change] | None:
+    """The commits of ``revs`` (git log's revision arguments) that changed ``paths``, newest first (None: git cannot say)."""
+    out = _git(root, "log", "--format=%h%x09%cI%x09%s", *revs, "--", *paths)
     if out is None:
         return None
     found = []
@@ -79,18 +86,19 @@ def changes(root: Path = ROOT) -> list[Change] | None:
     return _log(root)
 
 
-def changed_since(row: dict, history: list[Change] | None, root: Path = ROOT) -> list[Change] | None:
+def changed_since(row: dict, history: list[Change] | None, root: Path = ROOT, paths: tuple[str, ...] = CODE_PATHS) -> list[Change] | None:
     """The commits by which the code differs from what ``row`` ran on: [] when none, None when not known.
 
     A stamped row: the commits touching CODE_PATHS on either side between its commit and HEAD (those
     since it, and, for a row run on a commit HEAD does not contain, an abandoned branch or a reset,
     those of its own side: that code is not here). A row run on modified code is judged from its
     commit (what was modified is not known: the report says so). An unstamped one: the commits of
-    ``history`` dated after the minute of its date (a commit in that same minute may be the one it
-    ran on, and is not counted)."""
+    ``history`` (of ``paths``) dated after the minute of its date (a commit in that same minute may
+    be the one it ran on, and is not counted). ``paths``: the code that decides it (default: an
+    accuracy row's)."""
     code = row.get("code") or {}
     if code.get("commit"):
-        return _log(root, f"{code['commit']}...HEAD")
+        return _log(root, f"{code['commit']}...HEAD", paths=paths)
     if history is None:
         return None
     when = parse_date(row.get("date", ""))

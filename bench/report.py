@@ -233,12 +233,29 @@ def _num(x: float | None) -> str:
 
 
 def _row_name(r: dict) -> str:
-    return r["scenario"] + (f" seed {r['seed']}" if r.get("seed") else "")
+    return r["scenario"] + (f" (seed {r['seed']})" if r.get("seed") else "")
 
 
-def stale_note(rows: list[dict], since: list[list | None]) -> str | None:
-    """The footnote on rows whose numbers are not those of the code as it is (bench/code_version.py), or None."""
-    paths = ", ".join(f"`{p}/`" for p in code_version.CODE_PATHS)
+def stale_line(rec: dict) -> str | None:
+    """For a section judged like the accuracy rows (bench/code_version.py SECTION_PATHS): whether the code that
+    decides its numbers changed since its run, or None when it did not."""
+    paths = code_version.SECTION_PATHS[rec["section"]]
+    changed = code_version.changed_since(rec, code_version.changes(ROOT), ROOT, paths)
+    if changed is None:
+        return "Whether the code changed since this run is not known here (git could not say)."
+    if (rec.get("code") or {}).get("modified"):
+        return "**Run on uncommitted changes to the code that decides it** (not the code of any commit)."
+    if changed:
+        newest = changed[0]
+        return (f"**Stale: {len(changed)} commit(s) to the code that decides this table came after its run** (the newest "
+                f"{newest.commit}, {newest.date.strftime('%Y-%m-%d %H:%M')}: {newest.subject[:80]}); rerun it.")
+    return None
+
+
+def stale_note(rows: list[dict], since: list[list | None], list_rows: bool = True) -> str | None:
+    """The footnote on rows whose numbers are not those of the code as it is (bench/code_version.py), or None
+    (``list_rows``: name each row, else only count them)."""
+    paths = ", ".join(f"`{p}`" if p.endswith(".py") else f"`{p}/`" for p in code_version.CODE_PATHS)
     changed = [(r, c) for r, c in zip(rows, since) if c]
     modified = [r for r in rows if (r.get("code") or {}).get("modified")]
     unknown = [r for r, c in zip(rows, since) if c is None]
@@ -247,8 +264,8 @@ def stale_note(rows: list[dict], since: list[list | None]) -> str | None:
         newest = max((c for _, cs in changed for c in cs), key=lambda c: c.date)
         count = len({c.commit for _, cs in changed for c in cs})
         notes.append(f"**² stale: {len(changed)} row(s) ran on older code**: {count} commit(s) to the code a scene runs ({paths}) came after them (the newest {newest.commit}, "
-                     f"{newest.date.strftime('%Y-%m-%d %H:%M')}: {newest.subject[:80]}); rerun them — "
-                     + "; ".join(f"{_row_name(r)} ({r.get('date', '?')})" for r, _ in changed) + ".")
+                     f"{newest.date.strftime('%Y-%m-%d %H:%M')}: {newest.subject[:80]}); rerun them"
+                     + (" — " + "; ".join(f"{_row_name(r)} ({r.get('date', '?')})" for r, _ in changed) if list_rows else "") + ".")
     if modified:
         notes.append(f"**² run on uncommitted changes to the code a scene runs** ({paths}; not the code of any commit): "
                      + "; ".join(_row_name(r) for r in modified) + ".")
@@ -446,18 +463,24 @@ cameras facing each other across the room, or side by side on one wall looking a
 This is what such a floor costs: the library's `walk` with two of its four corner cameras,
 opposite (cam1 and cam3: the room's diagonal is one line) or on one wall (cam1 and cam2), and with
 all four, through capture and the tracker; each scored frame's 3D error (the nearest track to the
-walker's torso) in the band of the crossing angle at where the walker is (first 2 s not scored).
+walker's torso, within 0.75 m as in the accuracy table; else not tracked) in the band of the crossing
+angle at where the walker is (first 2 s not scored).
 Standalone: `.venv/bin/python bench/bench_crossing.py --scenario walk --seconds 20`."""
     cmd = ".venv/bin/python bench/run.py --quick --only crossing"
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad
+    if not rec["results"]["rows"]:
+        return head + "\n\n" + provenance(rec) + "\n\nNo rows."
     rows = []
     for r in rec["results"]["rows"]:
-        cells = [f"{cm(b['median_error_m'])} / {cm(b['p95_error_m'])} ({b['frames']})" if b["frames"] else "–" for b in r["bands"]]
-        rows.append([f"{r['setup']} ({', '.join(r['cameras'])})", cm(r["median_error_m"]), *cells])
+        cells = [f"{cm(b['median_error_m'])} / {cm(b['p95_error_m'])}, {pct(b.get('tracked_fraction'))} of {b['frames']}" if b["frames"] else "–"
+                 for b in r["bands"]]
+        rows.append([f"{r['setup']} ({', '.join(r['cameras'])})", f"{cm(r['median_error_m'])}, {pct(r.get('tracked_fraction'))}", *cells])
     bands = [f"{b['from_deg']:g}-{b['to_deg']:g}°" for b in rec["results"]["rows"][0]["bands"]]
-    return "\n\n".join([head, provenance(rec), table(["cameras", "median, all frames", *[f"{b}: median / p95 (frames)" for b in bands]], rows)])
+    parts = [head, provenance(rec), stale_line({**rec, "section": "crossing"}),
+             table(["cameras", "median, tracked: all frames", *[f"{b}: median / p95, tracked of frames" for b in bands]], rows)]
+    return "\n\n".join(x for x in parts if x)
 
 
 def s_setups(rec: dict | None) -> str:
@@ -469,7 +492,8 @@ promises: a fall scenario gets a confirmed fall alarm at or after the faller rea
 in opposite corners (facing: see the section above), all four at 640×480, all four 0.4 m lower with
 a 70° lens, and all four JPEG-compressed at quality 40 with sensor noise 6. People: fall-forward's
 faller changed in height, build, clothes (in the wall's and the floor's colours), the fall's speed
-and where and how she falls. Median: the 3D error of the nearest track to each person. Not part of
+and where and how she falls. Each cell: the verdict; the median 3D error and the share of frames the
+person is tracked, scored as the accuracy table is. Not part of
 a quick `make bench` (about 10 minutes): `make bench-full` runs it, or the command below."""
     cmd = ".venv/bin/python bench/run.py --quick --only setups"
     bad = failure(rec, cmd)
@@ -480,16 +504,17 @@ a quick `make bench` (about 10 minutes): `make bench-full` runs it, or the comma
     cams = [r for r in res["rows"] if r["variant"] == "cameras"]
     scenes = list(dict.fromkeys(r["scenario"] for r in cams))
     by = {(r["setup"], r["scenario"]): r for r in cams}
-    t1 = [[setup, *[f"{verdict(by[(setup, n)])}; {cm(by[(setup, n)]['median_error_m'])}" if (setup, n) in by else "–" for n in scenes]]
-          for setup in dict.fromkeys(r["setup"] for r in cams)]
+    cell = lambda r: f"{verdict(r)}; {cm(r['median_error_m'])}, {pct(r.get('tracked_fraction'))}"
+    t1 = [[setup, *[cell(by[(setup, n)]) if (setup, n) in by else "–" for n in scenes]] for setup in dict.fromkeys(r["setup"] for r in cams)]
     people = [r for r in res["rows"] if r["variant"] == "person"]
-    t2 = [[r["person"], verdict(r), cm(r["median_error_m"])] for r in people]
+    t2 = [[r["person"], verdict(r), cm(r["median_error_m"]), pct(r.get("tracked_fraction"))] for r in people]
     ok = sum(r["ok"] for r in res["rows"])
-    parts = [head, provenance(rec), f"**{ok} of {len(res['rows'])} runs kept the promise.**"]
+    parts = [head, provenance(rec), stale_line({**rec, "section": "setups"}), f"**{ok} of {len(res['rows'])} runs kept the promise.**"]
+    parts = [x for x in parts if x]
     if t1:
         parts.append(table(["cameras", *scenes], t1))
     if t2:
-        parts.append(table(["fall-forward's faller", "verdict", "median 3D error"], t2))
+        parts.append(table(["fall-forward's faller", "verdict", "median 3D error", "tracked"], t2))
     return "\n\n".join(parts)
 
 

@@ -321,7 +321,7 @@ def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
     print(f"== {section} ({mode})", flush=True)
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"section": section, "mode": mode, "command": command, "date": now(), "machine": machine(),
-                           "code": code_version.stamp()}
+                           "code": code_version.stamp(paths=code_version.SECTION_PATHS.get(section, code_version.CODE_PATHS))}
     try:
         if section == "accuracy":
             kw["previous"] = (load("accuracy") or {}).get("results")
@@ -334,7 +334,13 @@ def run_section(section: str, mode: str, command: str, **kw: Any) -> dict:
         print(rec["traceback"], file=sys.stderr, flush=True)
     rec["wall_s"] = round(time.perf_counter() - t0, 1)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{section}.json").write_text(json.dumps(rec, indent=1, default=_plain) + "\n")
+    try:
+        text = json.dumps(rec, indent=1, default=_plain)
+    except (TypeError, ValueError) as e:  # the section's error is recorded, not the run's end
+        rec = {k: v for k, v in rec.items() if k != "results"}
+        rec.update(ok=False, error=f"its results cannot be written as JSON: {e}")
+        text = json.dumps(rec, indent=1, default=str)
+    (RESULTS / f"{section}.json").write_text(text + "\n")
     print(f"   {section}: {'ok' if rec['ok'] else 'FAILED'} in {rec['wall_s']} s", flush=True)
     return rec
 
@@ -389,10 +395,9 @@ def main(argv: list[str] | None = None) -> int:
     report.write(DOC, run=run)
     rows = ((load("accuracy") or {}).get("results") or {}).get("rows", [])
     history = code_version.changes()
-    stale = [r for r in rows if code_version.changed_since(r, history)]
-    if stale:  # kept rows of long scenarios, or rows not rerun after a change: the doc marks them, and so does this
-        print(f"WARNING: {len(stale)} accuracy row(s) ran on code older than the checkout's (marked ² in {DOC.relative_to(ROOT)}): "
-              + ", ".join(sorted({r['scenario'] for r in stale})), file=sys.stderr)
+    note = report.stale_note(rows, [code_version.changed_since(r, history) for r in rows], list_rows=False)
+    if note:  # kept rows of long scenarios, rows not rerun after a change, or not known: the doc says so, and so does this
+        print(f"WARNING (accuracy rows, marked ² in {DOC.relative_to(ROOT)}): {note.replace('**', '')}", file=sys.stderr)
     print(f"wrote {DOC.relative_to(ROOT)} in {time.perf_counter() - t0:.0f} s" + (f"; FAILED: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 

@@ -167,25 +167,31 @@ def crossing_grid(cameras: dict[str, Camera], lo, hi, cell: float = 0.1, top: fl
     of two views of a 0.4 m wide person is 0.4 / sin(angle) long). An angle and its supplement
     constrain alike, hence 0-90."""
     xs, ys = _cells(lo, hi, cell)
+    X, Y = np.meshgrid(xs, ys)  # (ny, nx)
+    if len(cameras) < 2:
+        return np.full(X.shape, np.nan)
     seen = _seen_columns(cameras, xs, ys, lo, hi, top)
     centres = np.array([cam.center[:2] for cam in cameras.values()])
-    X, Y = np.meshgrid(xs, ys)  # (ny, nx)
     d = centres[:, None, None, :] - np.stack([X, Y], axis=-1)[None]  # (C, ny, nx, 2): from the cell to each camera
-    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    # a camera right over the cell looks down on it: no direction on the floor plan, and it places a person there well
+    over = norm[..., 0] < cell / 2
+    d /= np.maximum(norm, 1e-9)
     sin = np.abs(d[:, None, ..., 0] * d[None, ..., 1] - d[:, None, ..., 1] * d[None, ..., 0])  # (C, C, ny, nx)
+    sin = np.where(over[:, None] | over[None], 1.0, sin)
     pair = seen[:, None] & seen[None] & ~np.eye(len(centres), dtype=bool)[:, :, None, None]
-    best = np.where(pair, sin, -1.0).max(axis=(0, 1)) if len(centres) >= 2 else np.full(X.shape, -1.0)
+    best = np.where(pair, sin, -1.0).max(axis=(0, 1))
     return np.where(best < 0, np.nan, np.degrees(np.arcsin(np.clip(best, 0.0, 1.0))))
 
 
-def _shallow_pairs(cameras: dict[str, Camera], shallow: np.ndarray, lo, cell: float) -> str:
-    """The camera pairs that see the cells of ``shallow`` (ny, nx), most cells first, as "cam1 and cam3, ..."."""
+def _shallow_pairs(cameras: dict[str, Camera], shallow: np.ndarray, lo, hi, cell: float, top: float = COLUMN_TOP_M) -> str:
+    """The camera pairs that see the whole column of the cells of ``shallow`` (ny, nx), most cells first, as
+    "cam1 and cam3, ..."."""
     ids = list(cameras)
-    ys, xs = np.nonzero(shallow)
-    pts = np.column_stack([lo[0] + (xs + 0.5) * cell, lo[1] + (ys + 0.5) * cell, np.full(len(xs), 1.0)])
-    seen = np.array([cameras[c].project(pts).in_image for c in ids])  # (C, N): the torso's height in view
+    xs, ys = _cells(lo, hi, cell)
+    seen = _seen_columns(cameras, xs, ys, lo, hi, top)[:, shallow]  # (C, cells)
     tally = {(a, b): int((seen[i] & seen[j]).sum()) for i, a in enumerate(ids) for j, b in enumerate(ids) if i < j}
-    named = [f"{a} and {b}" for (a, b), k in sorted(tally.items(), key=lambda kv: -kv[1]) if k > 0.3 * len(xs)]
+    named = [f"{a} and {b}" for (a, b), k in sorted(tally.items(), key=lambda kv: -kv[1]) if k > 0.3 * shallow.sum()]
     return ", ".join(named[:3]) or "the cameras there"
 
 
@@ -414,7 +420,7 @@ def build_report(site: Site, room_id: str, records: dict[str, Record | None], ma
                                     f"{rep.coverage['top_m']:.1f} m by two or more cameras (target {t['coverage_2plus'] * 100:.0f} %): "
                                     "see coverage.png for where, and move or add a camera"))
     if rep.coverage["seen_along_one_line"] > t["crossing_poor_share"]:
-        pairs = _shallow_pairs(proc, shallow, lo, cell_m)
+        pairs = _shallow_pairs(proc, shallow, lo, hi, cell_m)
         rep.findings.append(Finding("warn", "room", f"{rep.coverage['seen_along_one_line'] * 100:.0f} % of the floor is seen only by "
                                     f"cameras whose sight lines cross there at under {t['crossing_min_deg']:g}° ({pairs}): two cameras facing each "
                                     "other across the room, or on one wall looking along it, place a person poorly along that line "

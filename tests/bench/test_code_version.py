@@ -71,11 +71,29 @@ def test_a_row_without_a_stamp_is_judged_by_its_date(repo):
     assert code_version.changed_since({"date": "yesterday"}, history, repo) is None  # not known, never "fresh"
 
 
-def test_without_git_nothing_is_claimed(tmp_path):
+def test_without_git_nothing_is_claimed(tmp_path, monkeypatch):
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))  # no repository above the folder either
     assert code_version.stamp(tmp_path) == {}
     assert code_version.changes(tmp_path) is None
     assert code_version.changed_since({"date": "2026-12-01 10:00 UTC"}, None, tmp_path) is None
-    assert code_version.changed_since({"code": {"commit": "0" * 40}}, [], tmp_path) is None  # a commit git cannot find
+    assert code_version.changed_since({"code": {"commit": "0" * 40}}, [], tmp_path) is None
+
+
+def test_a_commit_the_repository_does_not_have_is_not_known(repo):
+    commit(repo, "services/tracker/core.py", "a = 1\n", "2026-12-01T10:00:00Z")
+    assert code_version.changed_since({"code": {"commit": "0" * 40}}, code_version.changes(repo), repo) is None
+
+
+def test_a_row_of_an_abandoned_branch_is_stale_though_no_commit_came_after_it(repo):
+    base = commit(repo, "services/tracker/core.py", "a = 1\n", "2026-12-01T10:00:00Z")
+    git(repo, "checkout", "-q", "-b", "experiment")
+    tried = commit(repo, "services/tracker/core.py", "a = 2\n", "2026-12-02T10:00:00Z")
+    row = {"code": code_version.stamp(repo)}
+    git(repo, "checkout", "-q", "-")  # back, the experiment left on its branch
+    commit(repo, "docs/notes.md", "x\n", "2026-12-03T10:00:00Z")
+    assert git(repo, "merge-base", "--is-ancestor", base, "HEAD") == ""
+    changed = code_version.changed_since(row, code_version.changes(repo), repo)
+    assert [c.commit for c in changed] == [tried[:len(changed[0].commit)]]  # its code is not here
 
 
 def test_the_report_marks_stale_and_modified_rows_and_says_when_it_cannot_know():
@@ -86,7 +104,7 @@ def test_the_report_marks_stale_and_modified_rows_and_says_when_it_cannot_know()
             {"scenario": "cross-2", "seed": 0, "date": "?"}]
     note = report.stale_note(rows, [[change], [], None])
     assert "² stale: 1 row(s) ran on older code" in note and "abc1234" in note and "walk (2026-12-01 10:00 UTC)" in note
-    assert "uncommitted changes" in note and "lie-bed seed 2" in note
+    assert "uncommitted changes" in note and "lie-bed (seed 2)" in note
     assert "Not known whether the code changed since: cross-2" in note
     assert report.stale_note(rows[:1], [[]]) is None  # fresh rows: no note
     assert "not known here" in report.stale_note(rows[:1], [None])
@@ -110,3 +128,18 @@ def test_a_scene_run_loads_code_only_from_the_paths_a_row_is_judged_by():
     outside = [f for f in ours if not any(f == p or f.startswith(p + "/") for p in code_version.CODE_PATHS)
                and f not in ("services/__init__.py", "bench/__init__.py", "bench/code_version.py")]
     assert outside == [], outside
+
+
+def test_the_accuracy_table_marks_a_stale_row_and_only_that_row(monkeypatch):
+    when = dt.datetime(2026, 12, 3, 10, 0, tzinfo=dt.UTC)
+    change = code_version.Change("abc1234", when, "tracker: a change")
+    monkeypatch.setattr(code_version, "changes", lambda root=None: [change])
+    monkeypatch.setattr(code_version, "changed_since", lambda row, history, root=None, paths=None: [change] if row["seed"] == 1 else [])
+    summary = {"median_error_m": 0.05, "p95_error_m": 0.1, "median_xy_error_m": 0.04, "identity_switches": 0, "tracked_fraction": 1.0,
+               "false_track_s": 0.0, "longest_false_track_s": 0.0, "track_z_by_posture": {}}
+    rows = [{"scenario": "walk", "seed": s, "mode": "quick", "seconds": 20, "scenario_seconds": 30, "people": 1, "ours": summary,
+             "triangulation": summary, "date": "2026-12-01 10:00 UTC"} for s in (0, 1)]
+    text = report.s_accuracy({"section": "accuracy", "mode": "quick", "command": "c", "date": "d", "machine": {}, "ok": True, "wall_s": 1,
+                              "results": {"rows": rows, "errors": []}})
+    assert "| walk | 20 / 30 s |" in text and "| walk (seed 1) ² | 20 / 30 s |" in text
+    assert "² stale: 1 row(s) ran on older code" in text and "walk (seed 1) (2026-12-01 10:00 UTC)" in text

@@ -153,3 +153,15 @@ def test_two_cameras_facing_each_other_are_reported_and_four_corners_are_not(sim
     rep4, extra4 = build_report(site_for_simulation(sim), site.rooms[0].id, {}, None)
     assert rep4.coverage["seen_along_one_line"] == 0.0 and not extra4["shallow"].any()
     assert not any("sight lines" in f.text for f in rep4.findings)
+
+
+def test_a_camera_over_a_cell_is_a_wide_crossing_and_fewer_than_two_cameras_none():
+    down = Camera.look_at(np.array([2.05, 2.05, 2.5]), np.array([2.05, 2.05, 0.0]), 400, 400, hfov_deg=120.0)
+    side = Camera.look_at(np.array([0.1, 2.05, 2.4]), np.array([4.0, 2.05, 0.8]), 640, 480, hfov_deg=100.0)
+    lo, hi = (0, 0, 0), (4, 4, 2.7)
+    ang = crossing_grid({"down": down, "side": side}, lo, hi, cell=0.1)
+    _, xs, ys = coverage_grid({"down": down}, lo, hi, cell=0.1)
+    i, j = int(np.argmin(np.abs(ys - 2.05))), int(np.argmin(np.abs(xs - 2.05)))
+    assert ang[i, j] == 90.0  # looked down on from above: no floor-plan direction, not "along one line"
+    assert np.isnan(crossing_grid({"down": down}, lo, hi, cell=0.1)).all()
+    assert np.isnan(crossing_grid({}, lo, hi, cell=0.1)).all()
