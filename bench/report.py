@@ -187,7 +187,9 @@ already in the room (capture's first background holds them); they run seeds 0-5,
 seeds their mechanisms had not been built on (what they showed is in docs/TRACKER.md's known limitations); the `*-still-drift` scenes keep
 people still while the room's light drifts by 12-14 % (periods of 40-90 s; a bright, a dim and a
 two-person room); `lie-sofa-high` has a 1.86 m man lie on a 0.52 m sofa, the top of his hull at
-the lying probe's limit."""
+the lying probe's limit. Each row records the commit it ran on: ¹ marks a row not run by the command
+above (kept from an earlier run), ² one whose code has changed since it ran (a commit since to the
+packages a scene run loads or to `bench/accuracy.py`: `bench/code_version.py`)."""
     bad = failure(rec, cmd)
     if bad:
         return head + "\n\n" + bad
