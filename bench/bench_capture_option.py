@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.baselines.common import Scene, score  # noqa: E402
 from bench.report import option_cell  # noqa: E402
-from bench.run import QUICK_SECONDS, RESULTS, SCENARIO_CAPTURE, _summary, machine, now  # noqa: E402
+from bench.accuracy import QUICK_SECONDS, SCENARIO_CAPTURE, _summary, now  # noqa: E402
+from bench.run import RESULTS, machine  # noqa: E402
 
 
 def one(job: tuple[str, dict, float]) -> tuple[str, str, dict]:

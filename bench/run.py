@@ -26,7 +26,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
-import datetime as _dt
 import json
 import platform
 import shlex
@@ -46,22 +45,7 @@ import cv2
 import numpy as np
 
 from bench import code_version
-from bench.accuracy import (  # noqa: F401 - the scenario harness, used by other benches through this module
-    LONG_SCENARIOS,
-    QUICK_DWELL_OVERRIDE,
-    QUICK_DWELL_S,
-    QUICK_SECONDS,
-    RESTARTS,
-    SCENARIO_CAPTURE,
-    TRACE_HZ,
-    _changes,
-    _summary,
-    accuracy,
-    library,
-    now,
-    restart_of,
-    scenario_run,
-)
+from bench.accuracy import QUICK_SECONDS, accuracy, now
 
 RESULTS = ROOT / "bench" / "results"
 DOC = ROOT / "docs" / "BENCHMARKS.md"
@@ -90,7 +74,6 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "memory_gb": mem_gb, "python": platform.python_version(),
             "numpy": np.__version__, "opencv": cv2.__version__, "zenoh": zenoh_v, "os": platform.platform(),
             "load_avg": [round(x, 2) for x in os.getloadavg()]}
-
 
 
 # ------------------------------------------------------------------ sections

@@ -8,20 +8,20 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from bench import run as bench_run  # noqa: E402
+from bench import accuracy as harness  # noqa: E402
 from services.sim.scenario import library  # noqa: E402
 from services.sim.world import Simulation  # noqa: E402
 
 
 def test_a_restart_name_is_a_scene_and_a_start_time():
-    assert bench_run.restart_of("lie-bed@20") == ("lie-bed", 20.0)
-    assert bench_run.restart_of("walk") == ("walk", 0.0)
+    assert harness.restart_of("lie-bed@20") == ("lie-bed", 20.0)
+    assert harness.restart_of("walk") == ("walk", 0.0)
 
 
-@pytest.mark.parametrize("name", bench_run.RESTARTS)
+@pytest.mark.parametrize("name", harness.RESTARTS)
 def test_every_restart_row_starts_with_someone_in_the_room_who_later_moves(name):
-    base, start = bench_run.restart_of(name)
-    assert base in library() and name in bench_run.library("quick")
+    base, start = harness.restart_of(name)
+    assert base in library() and name in harness.library("quick")
     sim = Simulation(base, seed=0)
     i = int(round(start * sim.fps))
     assert 0 < start < sim.scenario.duration_s
