@@ -62,7 +62,9 @@ def build_parser(modules: list[str] = _COMMAND_MODULES) -> argparse.ArgumentPars
 
 def main(argv: list[str] | None = None) -> int:
     from services.common.routercli import is_router_command
+    from services.common.stopping import ROUTER_STOP_LIMIT_S, SERVICE_STOP_LIMIT_S, end_with_parent_from_env
     words = sys.argv[1:] if argv is None else argv
+    end_with_parent_from_env(ROUTER_STOP_LIMIT_S if is_router_command(words) else SERVICE_STOP_LIMIT_S)  # a child of the demo
     # the router imports nothing of the services (OpenCV, NumPy): it is back seconds sooner after a restart
     parser = build_parser(["services.common.routercli"] if is_router_command(words) else _COMMAND_MODULES)
     args = parser.parse_args(words)

@@ -3,7 +3,8 @@
 Each child is ``python -m services.cli <args>`` (the ``eldercare`` command) in its own session,
 so a Ctrl-C in the terminal reaches only the supervisor, which then stops the children in order.
 On Linux each child also gets SIGTERM if the supervisor dies (``PR_SET_PDEATHSIG``), so even a
-killed supervisor leaves no orphans.  Output (stdout and stderr) goes line by line to
+killed supervisor leaves no orphans; and each child's watchdog (``services.common.stopping``) ends it
+if that signal was lost or its stop never began.  Output (stdout and stderr) goes line by line to
 ``logs/<name>.log`` and to a callback that picks what the console shows.
 
 Only the thread that created :class:`Supervisor` may start children: the parent-death signal
@@ -21,6 +22,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
+
+from services.common.stopping import PARENT_PID_ENV
 
 PR_SET_PDEATHSIG = 1
 QUICK_EXIT_S = 10.0  # a child that exits this soon after its start is crash-looping: its restart delay doubles
@@ -112,7 +115,8 @@ class Supervisor:
             raise RuntimeError("children are started by the supervisor's own thread (their parent-death signal is per thread)")
         log = open(child.log_path, "a", buffering=1)
         log.write(f"--- {time.strftime('%H:%M:%S')} $ eldercare {' '.join(child.spec.args)}\n")
-        child.proc = subprocess.Popen(child.spec.command, env={**self.env, **child.spec.env}, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+        env = {**self.env, **child.spec.env, PARENT_PID_ENV: str(os.getpid())}  # its watchdog ends it if this process dies
+        child.proc = subprocess.Popen(child.spec.command, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True,
                                       preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
         child.started_at = time.time()

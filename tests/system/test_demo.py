@@ -52,17 +52,18 @@ def test_demo_shows_the_fall_alarm_within_dwell_plus_5_s_and_stops_cleanly_on_ct
 def test_a_killed_demo_takes_its_processes_with_it(demo_factory):
     demo = demo_factory("--cameras", "cam1", "cam2")
     demo.wait_line(r"Ctrl-C stops everything", 90)
-    pids = [p["pid"] for p in demo.state()["processes"].values()]
+    names = {p["pid"]: name for name, p in demo.state()["processes"].items()}
+    pids = list(names)
     assert len(pids) == 6 and all(pids)
     demo.proc.kill()  # SIGKILL: the supervisor cannot stop anything itself
     demo.proc.wait(10)
-    deadline = time.monotonic() + 30  # each child shuts down on its SIGTERM, or ends itself 8 s later if its stop hangs (stopping.py)
+    deadline = time.monotonic() + 30  # each child shuts down on its SIGTERM, or ends itself 8 s later if its stop hangs or never begins (stopping.py)
     while any(map(alive, pids)) and time.monotonic() < deadline:
         time.sleep(0.2)
     orphans = [p for p in pids if alive(p)]
     for pid in orphans:  # a failing test cleans up after the demo it killed
         os.kill(pid, signal.SIGKILL)
-    assert not orphans, "children outlived a killed demo (PR_SET_PDEATHSIG)"
+    assert not orphans, f"children outlived a killed demo by 30 s: {[names[p] for p in orphans]}"
     assert not processes_mentioning(str(demo.run_dir))
 
 
