@@ -22,6 +22,13 @@ Two refinements of the paper, both measured in tests/capture/test_background.py:
   background would leave the tracker a shirt (the top 0.2 m low), a fallen person's legs a
   torso.  Off unless the caller passes them (``CaptureParams.protect_tracked``).
 
+Still means no frame difference: a pixel is still once it has not differed from the previous frame
+(its dilated neighbourhood) for a while; what judges ghosts looks only at still blobs.  Specks of
+the frame difference (fewer than ``FRAME_SPECK_PX`` connected pixels) do not count: the sensor
+noise and JPEG artefacts of a real camera flip scattered pixels every frame, and with them nothing
+under a noisy camera would ever be still, so no ghost would heal (measured: with noise of 6 grey
+levels or JPEG at quality 40 the ghost of someone who sat through a restart stayed for 28 s).
+
 Start-up: a background taken from the first frame would hold whoever is in view and show
 their ghost until the first update, ``beta`` later.  So for the first ``bootstrap_s`` seconds
 (and again after a lighting change) the model keeps ``BOOTSTRAP_SAMPLES`` evenly spaced frames
@@ -82,6 +89,7 @@ LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each
 LIGHT_EVERY_S = 0.5  # and again this often
 LIGHT_MIN_LEVEL = 64  # from background pixels at least this bright (one grey level under 1.6 %)
 LIGHT_MIN_SHARE = 0.25  # and only where at least this share of them are (not in the dark)
+FRAME_SPECK_PX = 9  # a frame difference of fewer connected pixels than a 3x3 block is noise, not motion
 
 
 @dataclass
@@ -330,7 +338,10 @@ class PaperBackground(MotionDetector):
         updated = False
         if self._last_moving is None or self._last_moving.shape != mask.shape:
             self._last_moving = np.full(mask.shape, t, np.float64)  # float64: epoch seconds (float32 steps by 128 s there)
-        self._last_moving[cv2.dilate(frame_moving, _KERNEL, iterations=2).view(bool)] = t
+        # what moved: the frame difference without its specks (sensor noise and JPEG artefacts flip a few scattered
+        # pixels every frame; with them nothing under a noisy camera would ever be still and no ghost would heal)
+        moved = _drop_small_blobs(frame_moving, FRAME_SPECK_PX)
+        self._last_moving[cv2.dilate(moved, _KERNEL, iterations=2).view(bool)] = t
         if self._samples is not None:
             self._bootstrap(image, t, mask, frame_moving)
             if self._samples is not None:

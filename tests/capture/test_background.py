@@ -199,6 +199,30 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_trac
     assert det.updates == 0
 
 
+@pytest.mark.parametrize("noise, jpeg", [(6.0, None), (2.0, 40), (6.0, 40)])
+def test_the_ghost_of_someone_in_the_learned_background_heals_under_a_noisy_compressed_camera(noise, jpeg):
+    """As above (outline ghosts on, a race on the ghost that has not walked), with a camera whose
+    sensor noise or JPEG artefacts flip single pixels of the frame difference every frame: those are
+    not motion, so the ghost is still all the same and heals within 2 s of the person leaving."""
+    room = Room(noise=noise)
+    det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=OUTLINE))
+    ghost_px = room.render([Person(x=100, y=215)])[1] > 0
+    ys, xs = ghost_px.nonzero()
+    box = np.zeros_like(ghost_px)
+    box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True  # the race's person box
+    leave = int(4 * FPS)
+    at = lambda i: [Person(x=100 + 6 * max(0, i - leave), y=215)]  # noqa: E731
+    cover = {}
+    for i in range(leave + int(4 * FPS)):
+        img, _ = room.render(at(i))
+        if jpeg:
+            img = cv2.imdecode(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, jpeg])[1], cv2.IMREAD_COLOR)
+        cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box).mask & ghost_px).mean() / ghost_px.mean()
+    assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
+    assert cover[leave + 8] > 0.5  # gone: the ghost
+    assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02  # healed within 2 s
+
+
 def test_a_person_absorbed_by_the_papers_update_leaves_no_ghost_when_they_go():
     """Eq. 3 absorbs someone who sits still (as in the paper); when they get up and go, the floor
     and wall that the update overwrote show again and come back at once, not a beta later."""
