@@ -1,5 +1,5 @@
 """The guarantee where the library does not go: falls and lying down under camera setups and people
-the scenario library does not have (bench/variants.py).
+the scenario library does not have, and restarts with someone in the room under them (bench/variants.py).
 
 Each run is a library scenario through capture, the tracker and the alarm engine (dwell 10 s, as
 in quick mode), scored by the one thing the product promises: a fall scenario gets a confirmed
@@ -7,8 +7,14 @@ fall alarm at or after the faller reached the floor, any other scenario none. Al
 error and the share of frames each person is tracked, scored as the accuracy table is (one-to-one
 matching within 0.75 m; the first 2 s not scored).
 
+Restarts (``restarts``): each restart row of the accuracy table (``SCENARIO@S``, bench/accuracy.py)
+under some of those setups and people, run to the end of its scene and judged by issue 24's bounds:
+no ghost or phantom track published for more than 2 s, no fall alarm (no restart scene has a fall),
+duplicate tracks 1 s at most in all.
+
     .venv/bin/python bench/bench_setups.py                       # every setup and person variant
     .venv/bin/python bench/bench_setups.py --only-setups
+    .venv/bin/python bench/bench_setups.py --restarts            # the restart rows under variants
 """
 from __future__ import annotations
 
@@ -28,6 +34,7 @@ for p in (ROOT, ROOT / "tests"):
         sys.path.insert(0, str(p))
 
 from bench import variants  # noqa: E402
+from bench.accuracy import QUICK_DWELL_OVERRIDE, QUICK_DWELL_S, RESTARTS, SCENARIO_CAPTURE, restart_of  # noqa: E402
 from bench.baselines.common import Scene, fall_alarms, score  # noqa: E402
 
 DWELL_S = 10.0
@@ -46,6 +53,17 @@ PEOPLE = {  # fall-forward's anna (1.68 m, red shirt, navy trousers, falls forwa
     "forward, by the sofa": {"walk_to": [1.4, 2.7], "fall": {"direction": "forward", "duration": 0.9}},
     "forward, beside the table": {"walk_to": [2.4, 1.6], "fall": {"direction": "forward", "duration": 0.9}},
 }
+
+# restart rows: variant -> (camera setup, change to the scene's first person: the one whose ghost it is)
+RESTART_VARIANTS = {
+    "three cameras": ("three cameras", None),
+    "JPEG 40, noise 6": ("JPEG 40, noise 6", None),
+    "1.50 m": ("four corners", {"height": 1.5}),
+    "1.92 m, broad": ("four corners", {"height": 1.92, "build": 1.3}),
+    "clothes in the room's colours": ("four corners", PEOPLE["clothes in the room's colours"]),
+}
+MAX_PHANTOM_S = 2.0  # issue 24: a ghost is healed, or never published, within 2 s
+MAX_DUPLICATE_S = 1.0  # issue 24: no duplicate track for more than 1 s in all
 
 
 def run_one(name: str, setup: str = "four corners", person: dict | None = None, seed: int = 0) -> dict:
@@ -74,6 +92,45 @@ def run_one(name: str, setup: str = "four corners", person: dict | None = None, 
             "wall_s": round(time.perf_counter() - t0, 1)}
 
 
+def keeps_bounds(phantom_s: float, duplicate_s: float, expect_fall: bool, confirmed: list[float]) -> bool:
+    """Issue 24's bounds for a restart row: no phantom over 2 s, duplicates 1 s at most, and a fall alarm
+    exactly when the scene has a fall."""
+    return phantom_s <= MAX_PHANTOM_S and duplicate_s <= MAX_DUPLICATE_S and (bool(confirmed) if expect_fall else not confirmed)
+
+
+def run_restart(name: str, variant: str, seed: int = 0) -> dict:
+    """Restart row ``name`` (``SCENARIO@S``) under ``variant``, to the end of its scene, scored as the
+    accuracy table scores it (from 2 s after the start)."""
+    cv2.setNumThreads(1)
+    t0 = time.perf_counter()
+    setup, person = RESTART_VARIANTS[variant]
+    base, start_s = restart_of(name)
+    with tempfile.TemporaryDirectory() as tmp:
+        scene = Scene(variants.write(base, Path(tmp), setup, person), seed=seed, tracker="ours", alarms=True,
+                      rules={"fall": {"dwell_s": QUICK_DWELL_OVERRIDE.get(base, QUICK_DWELL_S)}}, capture=SCENARIO_CAPTURE.get(base))
+    alarms, steps = [], []
+    for f in scene.frames(scene.sim.scenario.duration_s, start_s=start_s):
+        alarms += f.alarms
+        steps.append((f.t, [tr.to_dict() for tr in f.tracker.tracks], f.truth))
+    s = score(steps, warmup_s=start_s + WARMUP_S)
+    confirmed = [round(float(a["t"]), 2) for a in fall_alarms(alarms)]
+    expect = bool(scene.sim.scenario.expect.fall_alarm)
+    phantom, duplicate = float(s.get("longest_phantom_s") or 0.0), float(s.get("duplicate_track_s") or 0.0)
+    ok = keeps_bounds(phantom, duplicate, expect, confirmed)
+    tracked = list(s["tracked_fraction"].values())
+    return {"scenario": name, "variant": variant, "seed": seed, "ok": ok, "expect_fall": expect, "confirmed_t": confirmed,
+            "longest_phantom_s": round(phantom, 2), "duplicate_track_s": round(duplicate, 2),
+            "median_error_m": None if np.isnan(s["median_error_m"]) else s["median_error_m"],
+            "p95_error_m": None if np.isnan(s["p95_error_m"]) else s["p95_error_m"],
+            "tracked_fraction": round(float(np.mean(tracked)), 4) if tracked else None,
+            "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def restarts(names: tuple[str, ...] = RESTARTS, seeds: tuple[int, ...] = (0,)) -> dict:
+    rows = [run_restart(name, variant, seed) for name in names for variant in RESTART_VARIANTS for seed in seeds]
+    return {"max_phantom_s": MAX_PHANTOM_S, "max_duplicate_s": MAX_DUPLICATE_S, "rows": rows}
+
+
 def sweep(setups: bool = True, people: bool = True) -> dict:
     rows = []
     if setups:
@@ -87,8 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only-setups", action="store_true")
     ap.add_argument("--only-people", action="store_true")
+    ap.add_argument("--restarts", action="store_true", help="the restart rows under variants instead")
     args = ap.parse_args(argv)
-    res = sweep(setups=not args.only_people, people=not args.only_setups)
+    res = restarts() if args.restarts else sweep(setups=not args.only_people, people=not args.only_setups)
     print(json.dumps(res, indent=1))
     return 0 if all(r["ok"] for r in res["rows"]) else 1
 

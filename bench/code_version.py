@@ -31,6 +31,7 @@ SECTION_PATHS = {
     "accuracy": CODE_PATHS,
     "crossing": SCENE_PATHS + ("bench/bench_crossing.py", "bench/variants.py", "services/calibrate"),
     "setups": SCENE_PATHS + ("bench/bench_setups.py", "bench/variants.py"),
+    "restarts": SCENE_PATHS + ("bench/bench_setups.py", "bench/variants.py", "bench/accuracy.py"),
 }
 
 

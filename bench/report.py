@@ -32,6 +32,7 @@ SECTIONS = [
     ("capture_option", "A capture option beside the defaults: outline ghosts"),
     ("crossing", "Two cameras along one line: why the calibration report warns"),
     ("setups", "The guarantee under camera setups and people the library does not have"),
+    ("restarts", "Restarts with someone in the room, under those setups and people"),
     ("tracker_speed", "Tracker speed"),
     ("paper_loop", "Speed-up over the 2009 method as a Python loop"),
     ("capture", "Capture"),
@@ -520,6 +521,43 @@ a quick `make bench` (about 10 minutes): `make bench-full` runs it, or the comma
     return "\n\n".join(parts)
 
 
+def s_restarts(rec: dict | None) -> str:
+    head = """The restart rows of the accuracy table (`SCENARIO@S`: the cameras start S s into the scene, with
+someone in the room whom capture's first background holds), each run to the end of its scene under
+a setup or a person the library does not have (`bench/variants.py`; the person changed is the
+scene's first: the one whose ghost it is), with the quick mode's dwell, and judged by issue 24's
+bounds: no track off every body (a ghost or phantom) for more than 2 s, no fall alarm (no restart
+scene has a fall), duplicate tracks on someone's body 1 s at most in all. The same rows under the
+library's own setup are the accuracy table's. Each cell: the longest phantom, the duplicate-track
+time and the p95 3D error; a broken bound in bold. Not part of a quick `make bench` (about 20
+minutes): `make bench-full` runs it, or the command below."""
+    cmd = ".venv/bin/python bench/run.py --quick --only restarts"
+    bad = failure(rec, cmd)
+    if bad:
+        return head + "\n\n" + bad
+    res = rec["results"]
+    rows = res["rows"]
+    lim_p, lim_d = res.get("max_phantom_s", 2.0), res.get("max_duplicate_s", 1.0)
+    bold = lambda text, broken: f"**{text}**" if broken else text  # noqa: E731
+
+    def cell(r: dict) -> str:
+        phantom, duplicate = r["longest_phantom_s"], r["duplicate_track_s"]
+        alarm = ""
+        if r["confirmed_t"] and not r["expect_fall"]:
+            alarm = "; **FALL ALARM at " + ", ".join(f"{t:g}" for t in r["confirmed_t"]) + " s**"
+        return f"{bold(f'{phantom:g} s', phantom > lim_p)} / {bold(f'{duplicate:g} s', duplicate > lim_d)} / {cm(r['p95_error_m'])}{alarm}"
+    scenes = list(dict.fromkeys(r["scenario"] for r in rows))
+    kinds = list(dict.fromkeys(r["variant"] for r in rows))
+    by = {(r["variant"], r["scenario"]): r for r in rows}
+    t = [[v, *[cell(by[(v, n)]) if (v, n) in by else "–" for n in scenes]] for v in kinds]
+    ok = sum(r["ok"] for r in rows)
+    alarms = sum(bool(r["confirmed_t"]) and not r["expect_fall"] for r in rows)
+    parts = [head, provenance(rec), stale_line({**rec, "section": "restarts"}),
+             f"**{ok} of {len(rows)} runs kept the bounds; {alarms} raised a fall alarm.**",
+             table(["setup or person", *[f"{n}: phantom / duplicates / p95" for n in scenes]], t)]
+    return "\n\n".join(x for x in parts if x)
+
+
 def s_simulator(rec: dict | None) -> str:
     head = """Frames per second of one simulated camera at 320×240 on one core (`OMP_NUM_THREADS=1`,
 `cv2.setNumThreads(1)`): ray-cast people (16 capsules each, z-tested against the pre-rendered
@@ -699,7 +737,7 @@ faller reached the floor as a vertical line."""
 
 
 RENDER = {"accuracy": s_accuracy, "falls": lambda rec: s_falls(rec), "capture_option": s_capture_option, "tracker_speed": s_tracker_speed, "paper_loop": s_paper_loop,
-          "capture": s_capture, "simulator": s_simulator, "crossing": s_crossing, "setups": s_setups, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
+          "capture": s_capture, "simulator": s_simulator, "crossing": s_crossing, "setups": s_setups, "restarts": s_restarts, "alarm": s_alarm, "notify": s_notify, "system": s_system, "scale": s_scale,
           "bus_security": s_bus_security, "pictures": s_pictures}
 SOURCE = {"falls": "accuracy"}  # sections rendered from another section's results
 

@@ -15,7 +15,7 @@ long scenarios day-in-the-flat and sit-sofa-5min) keeps the rows of the last ful
 bench/results, marked with their mode and date. Every row records the commit it ran on; a row whose
 code has changed since (kept, or not rerun after a change) is marked stale in the doc and named in
 a warning at the end of the run (bench/code_version.py). The sections of ON_REQUEST (the setups
-beyond the library: about 10 minutes) run in full mode or when named with --only.  A section that fails is recorded with its
+beyond the library and the restarts under them: about 10 and 20 minutes) run in full mode or when named with --only.  A section that fails is recorded with its
 error and the run goes on; the exit status is 1 when any section failed.
 """
 from __future__ import annotations
@@ -119,6 +119,12 @@ def setups(mode: str) -> dict:
     from bench.bench_setups import sweep
 
     return sweep(setups=True, people=True)
+
+
+def restarts(mode: str) -> dict:
+    from bench.bench_setups import restarts as sweep
+
+    return sweep()
 
 
 def crossing(mode: str) -> dict:
@@ -272,6 +278,7 @@ SECTIONS: dict[str, Callable[..., dict]] = {
     "simulator": simulator,
     "crossing": crossing,
     "setups": setups,
+    "restarts": restarts,
     "alarm": alarm,
     "notify": notify,
     "system": system,
@@ -280,7 +287,7 @@ SECTIONS: dict[str, Callable[..., dict]] = {
 
 
 # sections a quick run without --only leaves out (their last results stay, with their mode and date): long ones
-ON_REQUEST = ("setups",)
+ON_REQUEST = ("setups", "restarts")
 
 
 def load(section: str) -> dict | None:

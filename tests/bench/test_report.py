@@ -100,6 +100,29 @@ def test_write_reads_the_result_files(tmp_path):
     assert out.read_text().startswith("# Benchmarks")
 
 
+def test_the_restarts_table_marks_each_broken_bound_and_counts_the_ghost_alarms():
+    row = lambda name, variant, phantom, dup, alarms=(), ok=True: {  # noqa: E731
+        "scenario": name, "variant": variant, "seed": 0, "ok": ok, "expect_fall": False, "confirmed_t": list(alarms),
+        "longest_phantom_s": phantom, "duplicate_track_s": dup, "median_error_m": 0.03, "p95_error_m": 0.1, "tracked_fraction": 0.6}
+    rows = [row("lie-bed@20", "three cameras", 0.4, 0.0), row("lie-bed@20", "1.50 m", 2.4, 0.0, ok=False),
+            row("stand-restart-go@5", "three cameras", 1.9, 1.2, ok=False), row("stand-restart-go@5", "1.50 m", 4.9, 0.0, [31.6], ok=False)]
+    text = report.s_restarts({**rec("restarts", {"max_phantom_s": 2.0, "max_duplicate_s": 1.0, "rows": rows}),
+                              "code": {"commit": "abc1234" + "0" * 33, "modified": True}})
+    assert "**1 of 4 runs kept the bounds; 1 raised a fall alarm.**" in text
+    assert "| three cameras | 0.4 s / 0 s / 10.0 cm | 1.9 s / **1.2 s** / 10.0 cm |" in text
+    assert "| 1.50 m | **2.4 s** / 0 s / 10.0 cm | **4.9 s** / 0 s / 10.0 cm; **FALL ALARM at 31.6 s** |" in text
+    assert "Not run yet" in report.s_restarts(None)
+
+
+def test_a_restart_row_keeps_the_bounds_only_without_a_long_phantom_long_duplicates_or_a_ghost_alarm():
+    from bench.bench_setups import keeps_bounds
+    assert keeps_bounds(2.0, 1.0, False, [])
+    assert not keeps_bounds(2.07, 0.0, False, [])
+    assert not keeps_bounds(0.0, 1.07, False, [])
+    assert not keeps_bounds(0.0, 0.0, False, [31.6])
+    assert keeps_bounds(0.0, 0.0, True, [31.6]) and not keeps_bounds(0.0, 0.0, True, [])
+
+
 def test_the_setups_table_says_which_runs_broke_the_promise():
     rows = [{"variant": "cameras", "scenario": "fall-forward", "setup": "four corners", "expect_fall": True, "ok": True, "delay_s": 10.0,
              "median_error_m": 0.03},
