@@ -24,10 +24,11 @@ Two refinements of the paper, both measured in tests/capture/test_background.py:
 
 Still means no frame difference: a pixel is still once it has not differed from the previous frame
 (its dilated neighbourhood) for a while; what judges ghosts looks only at still blobs.  Specks of
-the frame difference (fewer than ``FRAME_SPECK_PX`` connected pixels) do not count: the sensor
-noise and JPEG artefacts of a real camera flip scattered pixels every frame, and with them nothing
-under a noisy camera would ever be still, so no ghost would heal (measured: with noise of 6 grey
-levels or JPEG at quality 40 the ghost of someone who sat through a restart stayed for 28 s).
+the frame difference (a pixel fewer than ``SPECK_NEIGHBOURS`` of whose 8 neighbours differ too) do
+not count: the sensor noise and JPEG artefacts of a real camera flip scattered pixels every frame,
+and with them nothing under a noisy camera would ever be still, so no ghost would heal (measured:
+with noise of 6 grey levels or JPEG at quality 40 the ghost of someone who sat through a restart
+stayed for 28 s).  A one-pixel line (an outline that moved by a pixel) is motion.
 
 Start-up: a background taken from the first frame would hold whoever is in view and show
 their ghost until the first update, ``beta`` later.  So for the first ``bootstrap_s`` seconds
@@ -89,7 +90,7 @@ LIGHT_GRID_STEP = 8  # follow_light measures the gain on every 8th pixel in each
 LIGHT_EVERY_S = 0.5  # and again this often
 LIGHT_MIN_LEVEL = 64  # from background pixels at least this bright (one grey level under 1.6 %)
 LIGHT_MIN_SHARE = 0.25  # and only where at least this share of them are (not in the dark)
-FRAME_SPECK_PX = 9  # a frame difference of fewer connected pixels than a 3x3 block is noise, not motion
+SPECK_NEIGHBOURS = 2  # a frame-difference pixel is motion when at least this many of its 8 neighbours differ too
 
 
 @dataclass
@@ -340,7 +341,7 @@ class PaperBackground(MotionDetector):
             self._last_moving = np.full(mask.shape, t, np.float64)  # float64: epoch seconds (float32 steps by 128 s there)
         # what moved: the frame difference without its specks (sensor noise and JPEG artefacts flip a few scattered
         # pixels every frame; with them nothing under a noisy camera would ever be still and no ghost would heal)
-        moved = _drop_small_blobs(frame_moving, FRAME_SPECK_PX)
+        moved = _without_specks(frame_moving)
         self._last_moving[cv2.dilate(moved, _KERNEL, iterations=2).view(bool)] = t
         if self._samples is not None:
             self._bootstrap(image, t, mask, frame_moving)
@@ -768,6 +769,13 @@ def _edges(image: np.ndarray) -> np.ndarray:
     if e.ndim == 3:
         e = e.max(axis=2)
     return cv2.dilate(e, _KERNEL)
+
+
+def _without_specks(moving: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 0/1: the pixels of ``moving`` (uint8 0/1) at least ``SPECK_NEIGHBOURS`` of whose 8 neighbours
+    are set too (a 3x3 count, not connected components: this runs on every frame)."""
+    count = cv2.boxFilter(moving, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return cv2.bitwise_and(moving, (count > SPECK_NEIGHBOURS).view(np.uint8))
 
 
 def _drop_small_blobs(mask: np.ndarray, min_px: int) -> np.ndarray:
