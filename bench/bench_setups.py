@@ -42,6 +42,7 @@ WARMUP_S = 2.0
 AFTER_FLOOR_S = DWELL_S + 4.0  # a fall scenario runs to this long after the floor
 NO_FALL_S = 40.0  # the others: this long (lie-bed: lying from 5 s, for 35 s of it)
 SCENES = ("fall-forward", "fall-sideways", "fall-backward", "lie-bed", "walk")
+SETUPS = ("four corners", "three cameras", "two, one wall", "two, facing", "640x480", "2.0 m, 70°", "JPEG 40, noise 6")
 PEOPLE = {  # fall-forward's anna (1.68 m, red shirt, navy trousers, falls forward at (2.0, 2.0)) changed
     "1.45 m": {"height": 1.45},
     "1.95 m": {"height": 1.95},
@@ -57,6 +58,7 @@ PEOPLE = {  # fall-forward's anna (1.68 m, red shirt, navy trousers, falls forwa
 # restart rows: variant -> (camera setup, change to the scene's first person: the one whose ghost it is)
 RESTART_VARIANTS = {
     "three cameras": ("three cameras", None),
+    "sensor noise 6": ("noise 6", None),
     "JPEG 40, noise 6": ("JPEG 40, noise 6", None),
     "1.50 m": ("four corners", {"height": 1.5}),
     "1.92 m, broad": ("four corners", {"height": 1.92, "build": 1.3}),
@@ -134,7 +136,7 @@ def restarts(names: tuple[str, ...] = RESTARTS, seeds: tuple[int, ...] = (0,)) -
 def sweep(setups: bool = True, people: bool = True) -> dict:
     rows = []
     if setups:
-        rows += [{"variant": "cameras", **run_one(name, setup)} for setup in variants.CAMERA_SETUPS for name in SCENES]
+        rows += [{"variant": "cameras", **run_one(name, setup)} for setup in SETUPS for name in SCENES]
     if people:
         rows += [{"variant": "person", "person": label, **run_one("fall-forward", person=change)} for label, change in PEOPLE.items()]
     return {"dwell_s": DWELL_S, "rows": rows}

@@ -524,12 +524,13 @@ a quick `make bench` (about 10 minutes): `make bench-full` runs it, or the comma
 def s_restarts(rec: dict | None) -> str:
     head = """The restart rows of the accuracy table (`SCENARIO@S`: the cameras start S s into the scene, with
 someone in the room whom capture's first background holds), each run to the end of its scene under
-a setup or a person the library does not have (`bench/variants.py`; the person changed is the
-scene's first: the one whose ghost it is), with the quick mode's dwell, and judged by issue 24's
+a setup or a person the library does not have (`bench/variants.py`: three cameras, sensor noise of 6
+grey levels, JPEG at quality 40 with that noise, a 1.50 m and a 1.92 m broad person, clothes in the
+room's colours; the person changed is the scene's first: the one whose ghost it is), with the quick mode's dwell, and judged by issue 24's
 bounds: no track off every body (a ghost or phantom) for more than 2 s, no fall alarm (no restart
 scene has a fall), duplicate tracks on someone's body 1 s at most in all. The same rows under the
 library's own setup are the accuracy table's. Each cell: the longest phantom, the duplicate-track
-time and the p95 3D error; a broken bound in bold. Not part of a quick `make bench` (about 20
+time and the p95 3D error; a broken bound in bold. Not part of a quick `make bench` (about 25
 minutes): `make bench-full` runs it, or the command below."""
     cmd = ".venv/bin/python bench/run.py --quick --only restarts"
     bad = failure(rec, cmd)

@@ -23,12 +23,15 @@ Two refinements of the paper, both measured in tests/capture/test_background.py:
   torso.  Off unless the caller passes them (``CaptureParams.protect_tracked``).
 
 Still means no frame difference: a pixel is still once it has not differed from the previous frame
-(its dilated neighbourhood) for a while; what judges ghosts looks only at still blobs.  Specks of
-the frame difference (a pixel fewer than ``SPECK_NEIGHBOURS`` of whose 8 neighbours differ too) do
-not count: the sensor noise and JPEG artefacts of a real camera flip scattered pixels every frame,
-and with them nothing under a noisy camera would ever be still, so no ghost would heal (measured:
-with noise of 6 grey levels or JPEG at quality 40 the ghost of someone who sat through a restart
-stayed for 28 s).  A one-pixel line (an outline that moved by a pixel) is motion.
+(its dilated neighbourhood) for a while; what judges ghosts looks only at still blobs.  A noisy
+camera flips scattered pixels of the frame difference every frame, and with them nothing would ever
+be still, so no ghost would heal (measured: with sensor noise of 6 grey levels the ghost of someone
+who sat through a restart stayed for 28 s).  So when the sensor noise measured as the background is
+learnt (from two bootstrap samples) would flip more than ``SPECK_RATE`` of a still room's pixels a
+frame at the motion threshold, specks of the frame difference (a pixel fewer than
+``SPECK_NEIGHBOURS`` of whose 8 neighbours differ too) do not count as motion; a one-pixel line (an
+outline that moved by a pixel) still does.  A camera as quiet as the simulator's default (noise 2
+against a threshold of 25) flips none, and nothing is left out.
 
 Start-up: a background taken from the first frame would hold whoever is in view and show
 their ghost until the first update, ``beta`` later.  So for the first ``bootstrap_s`` seconds
@@ -68,6 +71,7 @@ background shows there again, still, the pixel gets it back.
 from __future__ import annotations
 
 import functools
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -91,6 +95,7 @@ LIGHT_EVERY_S = 0.5  # and again this often
 LIGHT_MIN_LEVEL = 64  # from background pixels at least this bright (one grey level under 1.6 %)
 LIGHT_MIN_SHARE = 0.25  # and only where at least this share of them are (not in the dark)
 SPECK_NEIGHBOURS = 2  # a frame-difference pixel is motion when at least this many of its 8 neighbours differ too
+SPECK_RATE = 1e-4  # specks are left out when the sensor noise flips more than this share of a still room's pixels a frame
 
 
 @dataclass
@@ -147,6 +152,7 @@ class PaperBackground(MotionDetector):
         self.last_update = 0.0
         self._samples: list[np.ndarray] | None = None
         self.threshold = params.diff_threshold  # in use: lower in the dark (``_dark_threshold``)
+        self.specks = False  # whether specks of the frame difference are left out of motion (a noisy camera: SPECK_RATE)
         self._next_sample = 0.0
         self.updates = 0
         self.lighting_changes = 0
@@ -211,6 +217,7 @@ class PaperBackground(MotionDetector):
         self._next_sample = t + self.p.bootstrap_s / (BOOTSTRAP_SAMPLES - 1)
         if len(self._samples) >= BOOTSTRAP_SAMPLES:
             self.threshold = self._dark_threshold(self._samples)
+            self.specks = speck_rate(sensor_noise(self._samples), self.threshold, image.ndim == 3) > SPECK_RATE
             stack = np.stack(self._samples)
             median = np.partition(stack, BOOTSTRAP_SAMPLES // 2, axis=0)[BOOTSTRAP_SAMPLES // 2]
             arrived = self._still_arrivals(image, median, self._samples)
@@ -235,10 +242,8 @@ class PaperBackground(MotionDetector):
         level = float(np.mean(samples[-1]))
         if level >= self.p.dark_level:
             return self.p.diff_threshold
-        d = cv2.absdiff(samples[-1], samples[-2])
-        sigma = float(np.median(d)) / 0.954 + 0.5  # median |a - b| of two noisy frames = 0.954 sigma (+ rounding)
         scaled = self.p.diff_threshold * level / self.p.dark_level
-        return int(round(min(self.p.diff_threshold, max(self.p.noise_sigmas * sigma, scaled))))
+        return int(round(min(self.p.diff_threshold, max(self.p.noise_sigmas * sensor_noise(samples), scaled))))
 
     def _still_arrivals(self, image: np.ndarray, median: np.ndarray, samples: list[np.ndarray]) -> np.ndarray:
         """(H, W) bool: what the bootstrap's median took in that is someone who came and stood still.
@@ -341,7 +346,7 @@ class PaperBackground(MotionDetector):
             self._last_moving = np.full(mask.shape, t, np.float64)  # float64: epoch seconds (float32 steps by 128 s there)
         # what moved: the frame difference without its specks (sensor noise and JPEG artefacts flip a few scattered
         # pixels every frame; with them nothing under a noisy camera would ever be still and no ghost would heal)
-        moved = _without_specks(frame_moving)
+        moved = _without_specks(frame_moving) if self.specks else frame_moving
         self._last_moving[cv2.dilate(moved, _KERNEL, iterations=2).view(bool)] = t
         if self._samples is not None:
             self._bootstrap(image, t, mask, frame_moving)
@@ -769,6 +774,18 @@ def _edges(image: np.ndarray) -> np.ndarray:
     if e.ndim == 3:
         e = e.max(axis=2)
     return cv2.dilate(e, _KERNEL)
+
+
+def sensor_noise(samples: list[np.ndarray]) -> float:
+    """The sensor noise (standard deviation, grey levels) from the last two of ``samples``: the median |a - b| of
+    two noisy frames is 0.954 sigma (+ 0.5 for the rounding); the few pixels where someone moved do not move it."""
+    return float(np.median(cv2.absdiff(samples[-1], samples[-2]))) / 0.954 + 0.5
+
+
+def speck_rate(sigma: float, threshold: float, colour: bool = True) -> float:
+    """The share of a still room's pixels whose frame difference the noise ``sigma`` takes over ``threshold`` in a
+    frame: |a - b| of two frames has a deviation of sigma * sqrt(2), on any of 3 channels (colour) or one."""
+    return (3 if colour else 1) * math.erfc(threshold / (2.0 * max(sigma, 1e-6)))
 
 
 def _without_specks(moving: np.ndarray) -> np.ndarray:

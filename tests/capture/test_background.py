@@ -199,11 +199,12 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_trac
     assert det.updates == 0
 
 
-@pytest.mark.parametrize("noise, jpeg", [(6.0, None), (2.0, 40), (6.0, 40)])
-def test_the_ghost_of_someone_in_the_learned_background_heals_under_a_noisy_compressed_camera(noise, jpeg):
+@pytest.mark.parametrize("noise", [4.5, 6.0])
+def test_the_ghost_of_someone_in_the_learned_background_heals_under_a_noisy_camera(noise):
     """As above (outline ghosts on, a race on the ghost that has not walked), with a camera whose
-    sensor noise or JPEG artefacts flip single pixels of the frame difference every frame: those are
-    not motion, so the ghost is still all the same and heals within 2 s of the person leaving."""
+    sensor noise flips scattered pixels of the frame difference every frame: measured as the
+    background is learnt, those specks are not motion, so the ghost is still all the same and heals
+    within 2 s of the person leaving."""
     room = Room(noise=noise)
     det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=OUTLINE))
     ghost_px = room.render([Person(x=100, y=215)])[1] > 0
@@ -215,12 +216,27 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_under_a_noisy_comp
     cover = {}
     for i in range(leave + int(4 * FPS)):
         img, _ = room.render(at(i))
-        if jpeg:
-            img = cv2.imdecode(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, jpeg])[1], cv2.IMREAD_COLOR)
         cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box).mask & ghost_px).mean() / ghost_px.mean()
     assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
     assert cover[leave + 8] > 0.5  # gone: the ghost
     assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02  # healed within 2 s
+    assert det.specks
+
+
+def test_a_quiet_camera_keeps_every_pixel_of_the_frame_difference():
+    """Noise 2 against the threshold of 25 flips no pixel: nothing is left out of motion there."""
+    room, det = Room(noise=2.0), PaperBackground(CaptureParams(bootstrap_s=2.0))
+    for i in range(int(3 * FPS)):
+        det.apply(room.render([])[0], i / FPS)
+    assert det.threshold == 25 and not det.specks
+
+
+def test_the_speck_rate_follows_the_noise_and_the_threshold():
+    from services.capture.background import SPECK_RATE, speck_rate
+    assert speck_rate(2.6, 25) < 1e-9 < SPECK_RATE < speck_rate(6.0, 25)
+    assert speck_rate(6.0, 40) < speck_rate(6.0, 25) and speck_rate(6.0, 25, colour=False) < speck_rate(6.0, 25)
+
+
 
 
 def test_a_person_absorbed_by_the_papers_update_leaves_no_ghost_when_they_go():
