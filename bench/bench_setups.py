@@ -42,7 +42,7 @@ WARMUP_S = 2.0
 AFTER_FLOOR_S = DWELL_S + 4.0  # a fall scenario runs to this long after the floor
 NO_FALL_S = 40.0  # the others: this long (lie-bed: lying from 5 s, for 35 s of it)
 SCENES = ("fall-forward", "fall-sideways", "fall-backward", "lie-bed", "walk")
-SETUPS = ("four corners", "three cameras", "two, one wall", "two, facing", "640x480", "2.0 m, 70°", "JPEG 40, noise 6")
+SETUPS = ("four corners", "three cameras", "two, one wall", "two, facing", "640x480", "2.0 m, 70°", "JPEG 40, noise 6", "noise 6")
 PEOPLE = {  # fall-forward's anna (1.68 m, red shirt, navy trousers, falls forward at (2.0, 2.0)) changed
     "1.45 m": {"height": 1.45},
     "1.95 m": {"height": 1.95},

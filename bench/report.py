@@ -493,7 +493,8 @@ promises: a fall scenario gets a confirmed fall alarm at or after the faller rea
 ("detected", with the delay floor → confirmed, which contains the dwell), any other scenario none
 ("no alarm"). Cameras: the four upper corners of the library, three of them, two on one wall, two
 in opposite corners (facing: see the section above), all four at 640×480, all four 0.4 m lower with
-a 70° lens, and all four JPEG-compressed at quality 40 with sensor noise 6. People: fall-forward's
+a 70° lens, all four JPEG-compressed at quality 40 with sensor noise 6, and all four with sensor noise 6
+alone (capture then leaves the frame difference's specks out of motion). People: fall-forward's
 faller changed in height, build, clothes (in the wall's and the floor's colours), the fall's speed
 and where and how she falls. Each cell: the verdict; the median 3D error and the share of frames the
 person is tracked, scored as the accuracy table is. Not part of
@@ -530,7 +531,7 @@ room's colours; the person changed is the scene's first: the one whose ghost it 
 bounds: no track off every body (a ghost or phantom) for more than 2 s, no fall alarm (no restart
 scene has a fall), duplicate tracks on someone's body 1 s at most in all. The same rows under the
 library's own setup are the accuracy table's. Each cell: the longest phantom, the duplicate-track
-time and the p95 3D error; a broken bound in bold. Not part of a quick `make bench` (about 25
+time and the p95 3D error; a broken bound in bold. Not part of a quick `make bench` (about 10
 minutes): `make bench-full` runs it, or the command below."""
     cmd = ".venv/bin/python bench/run.py --quick --only restarts"
     bad = failure(rec, cmd)

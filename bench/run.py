@@ -15,7 +15,7 @@ long scenarios day-in-the-flat and sit-sofa-5min) keeps the rows of the last ful
 bench/results, marked with their mode and date. Every row records the commit it ran on; a row whose
 code has changed since (kept, or not rerun after a change) is marked stale in the doc and named in
 a warning at the end of the run (bench/code_version.py). The sections of ON_REQUEST (the setups
-beyond the library and the restarts under them: about 10 and 20 minutes) run in full mode or when named with --only.  A section that fails is recorded with its
+beyond the library and the restarts under them: about 12 and 10 minutes) run in full mode or when named with --only.  A section that fails is recorded with its
 error and the run goes on; the exit status is 1 when any section failed.
 """
 from __future__ import annotations

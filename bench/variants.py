@@ -25,7 +25,7 @@ CAMERA_SETUPS: dict[str, dict[str, Any]] = {
     "640x480": {"set": {"resolution": [640, 480]}},
     "2.0 m, 70°": {"height_m": 2.0, "set": {"hfov": 70.0}},
     "JPEG 40, noise 6": {"set": {"jpeg_quality": 40, "noise": 6.0}},
-    "noise 6": {"set": {"noise": 6.0}},  # the restart rows' (bench_setups.RESTART_VARIANTS), not the setups sweep's
+    "noise 6": {"set": {"noise": 6.0}},  # capture leaves the frame difference's specks out (services/capture/background.py)
 }
 
 
