@@ -169,6 +169,23 @@ def test_someone_standing_still_for_most_of_the_bootstrap_shows_once_it_is_learn
     assert seen > 0.8 if outline else seen < 0.3
 
 
+def _ghost_left(room: Room, det: PaperBackground, t0: float = 0.0, walked: bool = False) -> tuple[dict[int, float], int]:
+    """Someone stands still at x=100 from the first frame through the bootstrap, under a race's person box, and
+    walks off at ``leave``: per frame, the share of the place they stood that is motion; and ``leave``."""
+    ghost_px = room.render([Person(x=100, y=215)])[1] > 0
+    ys, xs = ghost_px.nonzero()
+    box = np.zeros_like(ghost_px)
+    box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True  # the race's person box
+    leave = int(4 * FPS)
+    at = lambda i: [Person(x=100 + 6 * max(0, i - leave), y=215)]  # noqa: E731
+    cover = {}
+    for i in range(leave + int(4 * FPS)):
+        img, _ = room.render(at(i))
+        cover[i] = (det.apply(img, t0 + i / FPS, protect=ghost_px, tracked=box, settled=box if walked else None).mask
+                    & ghost_px).mean() / ghost_px.mean()
+    return cover, leave
+
+
 # t0: a service's frame times are epoch seconds (1.77e9 in 2026), where a float32 steps by 128 s
 @pytest.mark.parametrize("outline, walked, t0", [(0.0, False, 0.0), (OUTLINE, False, 0.0), (OUTLINE, True, 0.0), (OUTLINE, False, 1.77e9)])
 def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_tracks_it_with_outline_ghosts(outline, walked, t0):
@@ -178,20 +195,8 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_though_a_race_trac
     on, its outline is an edge of the background, not of the frame: it heals within 2 s all
     the same, and nothing phantom stays; unless the race there has walked (``settled``): then
     it is someone, and stays whatever its outline."""
-    room = Room()
     det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=outline))
-    ghost_px = room.render([Person(x=100, y=215)])[1] > 0
-    box = np.zeros_like(ghost_px)
-    box[ghost_px.any(axis=1).nonzero()[0].min() - 4:, :] = False
-    ys, xs = ghost_px.nonzero()
-    box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True  # the race's person box
-    leave = int(4 * FPS)
-    at = lambda i: [Person(x=100 + 6 * max(0, i - leave), y=215)]  # noqa: E731
-    cover = {}
-    for i in range(leave + int(4 * FPS)):
-        img, _ = room.render(at(i))
-        cover[i] = (det.apply(img, t0 + i / FPS, protect=ghost_px, tracked=box, settled=box if walked else None).mask
-                    & ghost_px).mean() / ghost_px.mean()
+    cover, leave = _ghost_left(Room(), det, t0, walked)
     assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
     assert cover[leave + 8] > 0.5  # gone: the ghost
     late = max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS)))
@@ -205,18 +210,8 @@ def test_the_ghost_of_someone_in_the_learned_background_heals_under_a_noisy_came
     sensor noise flips scattered pixels of the frame difference every frame: measured as the
     background is learnt, those specks are not motion, so the ghost is still all the same and heals
     within 2 s of the person leaving."""
-    room = Room(noise=noise)
     det = PaperBackground(CaptureParams(bootstrap_s=2.0, ghost_edge_ratio=OUTLINE))
-    ghost_px = room.render([Person(x=100, y=215)])[1] > 0
-    ys, xs = ghost_px.nonzero()
-    box = np.zeros_like(ghost_px)
-    box[ys.min() - 4:ys.max() + 5, xs.min() - 4:xs.max() + 5] = True  # the race's person box
-    leave = int(4 * FPS)
-    at = lambda i: [Person(x=100 + 6 * max(0, i - leave), y=215)]  # noqa: E731
-    cover = {}
-    for i in range(leave + int(4 * FPS)):
-        img, _ = room.render(at(i))
-        cover[i] = (det.apply(img, i / FPS, protect=ghost_px, tracked=box).mask & ghost_px).mean() / ghost_px.mean()
+    cover, leave = _ghost_left(Room(noise=noise), det)
     assert cover[int(3 * FPS)] < 0.05  # in the learned background: not seen while still
     assert cover[leave + 8] > 0.5  # gone: the ghost
     assert max(cover[i] for i in range(leave + int(2 * FPS), leave + int(4 * FPS))) < 0.02  # healed within 2 s
